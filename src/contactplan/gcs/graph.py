@@ -1,0 +1,143 @@
+"""A name-addressed graph of convex programs, built on pydrake ``GraphOfConvexSets``.
+
+Each vertex is given as a convex ``MathematicalProgram`` (:class:`VertexProgram`). Its
+linear constraints become the vertex set (an ``HPolyhedron``, whose perspective is
+A z ≤ b φ); every other convex constraint (PSD, Lorentz cones) and every cost is
+attached to the vertex, so Drake applies the perspective transform to all of them.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from contactplan.errors import InputError
+
+
+@dataclass
+class VertexProgram:
+    """A convex program to place on a vertex.
+
+    Attributes:
+        program: convex pydrake ``MathematicalProgram`` (linear, PSD and Lorentz-cone
+            constraints; linear and convex quadratic costs).
+        ports: named vectors of affine symbolic expressions in the program's variables
+            (e.g. ``"first"``/``"last"`` state); edges equate ports.
+        data: anything the domain model wants back with the solution.
+    """
+
+    program: object
+    ports: dict[str, np.ndarray] = field(default_factory=dict)
+    data: object = None
+
+
+def _linear_rows(prog) -> tuple[np.ndarray, np.ndarray]:
+    """Stack every linear (in)equality and bound of ``prog`` as A x ≤ b."""
+    n = prog.num_vars()
+    rows, rhs = [], []
+
+    def add(A_local, lb, ub, variables):
+        idx = prog.FindDecisionVariableIndices(variables)
+        A = np.zeros((A_local.shape[0], n))
+        A[:, idx] = A_local
+        for sign, bound in ((1.0, ub), (-1.0, lb)):
+            keep = np.isfinite(bound)
+            if np.any(keep):
+                rows.append(sign * A[keep])
+                rhs.append(sign * bound[keep])
+
+    for b in prog.bounding_box_constraints():
+        e = b.evaluator()
+        add(np.eye(len(b.variables())), e.lower_bound(), e.upper_bound(), b.variables())
+    for b in list(prog.linear_constraints()) + list(prog.linear_equality_constraints()):
+        e = b.evaluator()
+        add(e.GetDenseA(), e.lower_bound(), e.upper_bound(), b.variables())
+    if not rows:
+        return np.zeros((0, n)), np.zeros(0)
+    return np.vstack(rows), np.concatenate(rhs)
+
+
+def _as_expression(value):
+    from pydrake.symbolic import Expression
+
+    return value if isinstance(value, Expression) else Expression(value)
+
+
+_CONIC = (
+    "positive_semidefinite_constraints",
+    "linear_matrix_inequality_constraints",
+    "lorentz_cone_constraints",
+    "rotated_lorentz_cone_constraints",
+)
+
+
+class ConvexGraph:
+    """Builder of a ``GraphOfConvexSets`` whose vertices and edges are addressed by name."""
+
+    def __init__(self) -> None:
+        from pydrake.geometry.optimization import GraphOfConvexSets
+
+        self.gcs = GraphOfConvexSets()
+        self.vertices: dict[str, object] = {}
+        self.programs: dict[str, VertexProgram] = {}
+        self.edges: dict[tuple[str, str], object] = {}
+        self._ports: dict[str, dict[str, np.ndarray]] = {}
+
+    def add_point(self, name: str, value: np.ndarray, port: str = "state") -> None:
+        """A vertex fixed at ``value`` (source or target) exposing it as ``port``."""
+        from pydrake.geometry.optimization import Point
+
+        vertex = self.gcs.AddVertex(Point(np.asarray(value, dtype=float)), name)
+        self.vertices[name] = vertex
+        self._ports[name] = {port: np.asarray(vertex.x())}
+
+    def add_vertex(self, name: str, vp: VertexProgram) -> None:
+        """Place the convex program ``vp`` on a new vertex called ``name``."""
+        from pydrake.geometry.optimization import HPolyhedron
+        from pydrake.solvers import Binding, Constraint, Cost
+
+        if name in self.vertices:
+            raise InputError(f"duplicate vertex name {name!r}")
+        prog = vp.program
+        A, b = _linear_rows(prog)
+        vertex = self.gcs.AddVertex(HPolyhedron(A, b), name)
+        x = vertex.x()
+
+        def local(variables):
+            return x[prog.FindDecisionVariableIndices(variables)]
+
+        for getter in _CONIC:
+            for binding in getattr(prog, getter)():
+                vertex.AddConstraint(Binding[Constraint](binding.evaluator(), local(binding.variables())))
+        for binding in prog.GetAllCosts():
+            vertex.AddCost(Binding[Cost](binding.evaluator(), local(binding.variables())))
+        substitution = {var: x[i] for i, var in enumerate(prog.decision_variables())}
+        self._ports[name] = {
+            port: np.array([_as_expression(expr).Substitute(substitution) for expr in np.ravel(exprs)])
+            for port, exprs in vp.ports.items()
+        }
+        self.vertices[name] = vertex
+        self.programs[name] = vp
+
+    def add_edge(self, u: str, v: str, port_u: str = "last", port_v: str = "first") -> None:
+        """Edge u → v with the continuity constraint port_u(x_u) = port_v(x_v)."""
+        for endpoint in (u, v):
+            if endpoint not in self.vertices:
+                raise InputError(f"unknown vertex {endpoint!r} in edge {u!r} -> {v!r}")
+        pu = self._ports[u].get(port_u, self._ports[u].get("state"))
+        pv = self._ports[v].get(port_v, self._ports[v].get("state"))
+        if pu is None or pv is None or len(pu) != len(pv):
+            raise InputError(f"edge {u!r} -> {v!r}: ports {port_u!r}/{port_v!r} do not match")
+        edge = self.gcs.AddEdge(self.vertices[u], self.vertices[v], f"{u}->{v}")
+        for a, c in zip(pu, pv):
+            edge.AddConstraint(a == c)
+        self.edges[(u, v)] = edge
+
+    def vertex_values(self, name: str, result) -> np.ndarray:
+        """Values of the program variables of vertex ``name`` in a GCS result."""
+        return np.asarray(self.vertices[name].GetSolution(result), dtype=float)
+
+    @property
+    def size(self) -> dict[str, int]:
+        return {"vertices": len(self.vertices), "edges": len(self.edges)}

@@ -1,0 +1,129 @@
+"""Convex relaxation of the shortest path problem, path sampling and restriction.
+
+The relaxation replaces each binary edge variable by a flow φ_e ∈ [0, 1] and each
+vertex constraint x ∈ X by its perspective z ∈ φ X; its optimum is a certified lower
+bound on every path's cost. Paths are drawn from the flows (randomized rounding,
+Drake's ``SamplePaths``); on each path the *convex restriction* fixes the binaries and
+solves the remaining convex program.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from contactplan.errors import InfeasibleProblemError, SolverError
+from contactplan.gcs.graph import ConvexGraph
+from contactplan.relax.solvers import SolverChoice, status_name
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class RelaxedSolution:
+    """Solution of the GCS convex relaxation.
+
+    Attributes:
+        lower_bound: optimal cost of the relaxation.
+        flows: flow φ_e of every edge, keyed by (u, v) names.
+        result: the pydrake result (for vertex values and path sampling).
+        solve_time_s: wall-clock time of the solve.
+        status: solver status.
+    """
+
+    lower_bound: float
+    flows: dict[tuple[str, str], float]
+    result: object
+    solve_time_s: float
+    status: str
+
+
+@dataclass(frozen=True)
+class PathCandidate:
+    """A source-target path and its convex restriction.
+
+    Attributes:
+        vertices: vertex names in path order, source and target included.
+        cost: optimal cost of the restriction (inf if it failed).
+        values: {vertex name: values of the vertex program's variables}.
+        status: solver status of the restriction.
+        solve_time_s: wall-clock time of the restriction solve.
+    """
+
+    vertices: tuple[str, ...]
+    cost: float
+    values: dict[str, np.ndarray]
+    status: str
+    solve_time_s: float
+
+
+def _options(choice: SolverChoice, max_paths: int = 0, seed: int = 0):
+    from pydrake.geometry.optimization import GraphOfConvexSetsOptions
+
+    options = GraphOfConvexSetsOptions()
+    options.convex_relaxation = True
+    options.preprocessing = True
+    options.max_rounded_paths = 0
+    options.solver = choice.make()
+    options.solver_options = choice.options()
+    options.max_rounding_trials = max(100, 20 * max_paths)
+    options.rounding_seed = seed
+    options.flow_tolerance = 1e-5
+    return options
+
+
+def solve_relaxation(graph: ConvexGraph, source: str, target: str, choice: SolverChoice) -> RelaxedSolution:
+    """Solve the GCS convex relaxation from ``source`` to ``target``.
+
+    Raises:
+        InfeasibleProblemError: no path is feasible even in the relaxation (e.g. the
+            goal cannot be reached).
+        SolverError: the conic solver failed numerically.
+    """
+    start = time.perf_counter()
+    result = graph.gcs.SolveShortestPath(graph.vertices[source], graph.vertices[target], _options(choice))
+    elapsed = time.perf_counter() - start
+    status = status_name(result)
+    if not result.is_success():
+        if status in ("InfeasibleConstraints", "InfeasibleOrUnbounded"):
+            raise InfeasibleProblemError(
+                f"the GCS relaxation is infeasible ({choice.name} status {status}): the goal cannot be reached",
+                status=status,
+            )
+        raise SolverError(
+            f"{choice.name} failed on the GCS relaxation with status {status}", solver=choice.name, status=status
+        )
+    flows = {key: float(result.GetSolution(edge.phi())) for key, edge in graph.edges.items()}
+    log.info("GCS relaxation: lower bound %.5g in %.2f s (%s)", result.get_optimal_cost(), elapsed, choice.name)
+    return RelaxedSolution(float(result.get_optimal_cost()), flows, result, elapsed, status)
+
+
+def sample_paths(
+    graph: ConvexGraph, source: str, target: str, relaxed: RelaxedSolution, max_paths: int, seed: int = 0
+) -> list[tuple[str, ...]]:
+    """Up to ``max_paths`` distinct paths drawn from the relaxed flows (most likely first)."""
+    options = _options(SolverChoice(), max_paths, seed)
+    options.max_rounded_paths = max_paths
+    paths = graph.gcs.SamplePaths(graph.vertices[source], graph.vertices[target], relaxed.result, options)
+    named = []
+    for edges in paths:
+        names = [edges[0].u().name()] + [e.v().name() for e in edges]
+        named.append(tuple(names))
+    weight = {p: np.prod([relaxed.flows[(a, b)] for a, b in zip(p, p[1:])]) for p in named}
+    return sorted(named, key=lambda p: -weight[p])
+
+
+def restrict(graph: ConvexGraph, path: tuple[str, ...], choice: SolverChoice) -> PathCandidate:
+    """Solve the convex restriction of the graph problem to ``path``."""
+    edges = [graph.edges[(a, b)] for a, b in zip(path, path[1:])]
+    start = time.perf_counter()
+    result = graph.gcs.SolveConvexRestriction(edges, _options(choice))
+    elapsed = time.perf_counter() - start
+    status = status_name(result)
+    if not result.is_success():
+        return PathCandidate(path, float("inf"), {}, status, elapsed)
+    values = {name: graph.vertex_values(name, result) for name in path}
+    return PathCandidate(path, float(result.get_optimal_cost()), values, status, elapsed)

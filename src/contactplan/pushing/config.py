@@ -1,0 +1,120 @@
+"""Configuration of the planar pushing planner: physics, discretization, costs, solvers."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+from contactplan.errors import InputError
+from contactplan.relax.relaxation import RelaxationOptions
+from contactplan.relax.solvers import SolverChoice
+
+
+def _positive(owner: str, **values: float) -> None:
+    for name, value in values.items():
+        if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+            raise InputError(f"{owner}.{name} must be a positive finite number; got {value!r}.")
+
+
+@dataclass(frozen=True)
+class PhysicsConfig:
+    """Physical parameters (defaults of the RSS 2024 experiments).
+
+    Attributes:
+        mass_kg: slider mass (kg).
+        friction_table: Coulomb friction coefficient slider/table.
+        friction_pusher: Coulomb friction coefficient pusher/slider.
+        gravity_mps2: gravitational acceleration (m/s²).
+        pusher_radius_m: radius R of the disk pusher (m).
+    """
+
+    mass_kg: float = 0.1
+    friction_table: float = 0.5
+    friction_pusher: float = 0.1
+    gravity_mps2: float = 9.81
+    pusher_radius_m: float = 0.015
+
+    def __post_init__(self) -> None:
+        _positive("PhysicsConfig", **asdict(self))
+
+
+@dataclass(frozen=True)
+class CostConfig:
+    """Weights of the mode costs (dimensionless: lengths in units of ρ = τ_max/f_max).
+
+    Face contact: Σ_k w_vertex · mean_i ‖Δp_{v_i,k}‖² + w_force · ‖λ_k‖² + contact_cost.
+    Non-collision: Σ_k w_pusher · ‖Δp_SP,k‖² + w_distance · Σ_interior 1/φ(p_SP,k).
+
+    Attributes:
+        w_vertex: weight of the mean squared slider-vertex displacement.
+        w_force: weight of the squared (non-dimensional) contact force.
+        contact_cost: constant cost C of each face-contact mode on the path.
+        w_pusher: weight of the squared pusher displacement in non-collision modes.
+        w_distance: weight of the inverse distance to the slider face in non-collision modes.
+    """
+
+    w_vertex: float = 1.0
+    w_force: float = 1.0
+    contact_cost: float = 1.0
+    w_pusher: float = 1.0
+    w_distance: float = 0.1
+
+    def __post_init__(self) -> None:
+        for name, value in asdict(self).items():
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value >= 0):
+                raise InputError(f"CostConfig.{name} must be a non-negative finite number; got {value!r}.")
+
+
+@dataclass(frozen=True)
+class PushingConfig:
+    """Everything the pushing planner needs besides the slider and the poses.
+
+    Attributes:
+        physics: physical parameters.
+        costs: cost weights.
+        knots_face: knot points per face-contact mode (≥ 2).
+        knots_free: knot points per non-collision mode (≥ 2).
+        workspace_m: side length of the square workspace centred at the origin (m).
+        max_step_rotation_rad: largest slider rotation between two knots (rad, < π/2).
+        max_step_translation_m: largest slider translation between two knots (m).
+        relaxation: products and sparsity of the SDP relaxation of face-contact modes.
+        solver: conic solver for the GCS relaxation and restrictions.
+        num_paths: candidate paths drawn from the relaxed flows and rounded.
+        nlp_solver: ``"snopt"`` (default) or ``"ipopt"`` for the final local polish.
+        pusher_speed_mps: nominal pusher speed used to time the knots (m/s).
+        seed: seed of the randomized path sampling.
+    """
+
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    costs: CostConfig = field(default_factory=CostConfig)
+    knots_face: int = 3
+    knots_free: int = 3
+    workspace_m: float = 0.6
+    max_step_rotation_rad: float = math.pi / 3
+    max_step_translation_m: float = 0.2
+    relaxation: RelaxationOptions = field(default_factory=RelaxationOptions)
+    solver: SolverChoice = field(default_factory=SolverChoice)
+    num_paths: int = 5
+    nlp_solver: str = "snopt"
+    pusher_speed_mps: float = 0.1
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("knots_face", "knots_free"):
+            value = getattr(self, name)
+            if not isinstance(value, int) or value < 2:
+                raise InputError(f"PushingConfig.{name} must be an integer ≥ 2; got {value!r}.")
+        if not isinstance(self.num_paths, int) or self.num_paths < 1:
+            raise InputError(f"PushingConfig.num_paths must be an integer ≥ 1; got {self.num_paths!r}.")
+        _positive(
+            "PushingConfig",
+            workspace_m=self.workspace_m,
+            max_step_translation_m=self.max_step_translation_m,
+            pusher_speed_mps=self.pusher_speed_mps,
+        )
+        if not (0 < self.max_step_rotation_rad < math.pi / 2):
+            raise InputError(
+                f"PushingConfig.max_step_rotation_rad must lie in (0, π/2); got {self.max_step_rotation_rad!r}."
+            )
+        if self.nlp_solver not in ("snopt", "ipopt"):
+            raise InputError(f"PushingConfig.nlp_solver must be 'snopt' or 'ipopt'; got {self.nlp_solver!r}.")

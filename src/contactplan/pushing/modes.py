@@ -1,0 +1,241 @@
+"""Contact modes of planar pushing, each able to write its own program.
+
+All quantities are non-dimensional: lengths in units of ρ = τ_max / f_max and forces
+as rates λ with the time scale folded in (quasi-static, non-dimensional time). Per
+knot k the slider state is p_k = p_WS/ρ, (c_k, s_k) = (cos θ_k, sin θ_k); the pusher
+centre in the slider frame is q = p_SP/ρ. The port of a mode at a knot is the vector
+(p_x, p_y, c, s, q_x, q_y) shared with the neighbouring mode.
+
+**Face contact** (pusher sticking on face i, slider sliding on the table). With the
+contact point r(a) = (v_i + a (v_{i+1} − v_i))/ρ, a ∈ [a_lo, a_hi], and the force
+λ_k = λ_{n,k} (−n_i) + λ_{f,k} t_i in S, the ellipsoidal limit surface makes the body
+twist equal to (λ_k, r × λ_k) in these units, so
+
+    p_{k+1} − p_k = R(c_k, s_k) λ_k,             (bilinear: "dynamics")
+    c_k s_{k+1} − s_k c_{k+1} = r(a) × λ_k,      (sin Δθ_k, bilinear: "torque")
+    c_k² + s_k² = 1,                              ("so2")
+    c_k c_{k+1} + s_k s_{k+1} ≥ cos Δθ_max,      (small rotations per step)
+    λ_{n,k} ≥ 0,  |λ_{f,k}| ≤ μ λ_{n,k},  q = r(a) + (R/ρ) n_i (signed distance 0, Δq = 0).
+
+Cost: Σ_k w_v mean_j ‖Δ p_{v_j,k}‖² + w_f ‖λ_k‖², plus the constant C of the mode.
+
+**Non-collision** (slider at rest, pusher moving freely in a convex region R of S):
+the pose is one constant (p, c, s) with c² + s² ≤ 1, the pusher knots q_k ∈ R, and the
+cost Σ w_p ‖q_{k+1} − q_k‖² + w_d Σ_{interior k} 1/φ(q_k) with φ the distance to the
+region's face line (1/φ ≤ t written as the rotated cone t φ ≥ 1). This program is
+convex; it enters the graph without relaxation.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from contactplan.pushing.config import CostConfig
+from contactplan.pushing.regions import Region
+
+PORT_SIZE = 6
+
+
+def _rot(c, s) -> np.ndarray:
+    return np.array([[c, -s], [s, c]])
+
+
+@dataclass
+class FaceVariables:
+    p: np.ndarray
+    c: np.ndarray
+    s: np.ndarray
+    lam: np.ndarray
+    a: object
+
+    def flat(self) -> np.ndarray:
+        return np.concatenate([self.p.ravel(), self.c, self.s, self.lam.ravel(), [self.a]])
+
+
+@dataclass
+class FreeVariables:
+    p: np.ndarray
+    c: object
+    s: object
+    q: np.ndarray
+    t: np.ndarray
+
+    def flat(self) -> np.ndarray:
+        return np.concatenate([self.p, [self.c, self.s], self.q.ravel(), self.t])
+
+
+@dataclass(frozen=True)
+class FaceContactMode:
+    """Pusher in sticking contact with face ``face`` (see module docstring).
+
+    Attributes:
+        name: vertex name.
+        face: face index on the slider outline.
+        v0, v1: face endpoints in S, non-dimensional.
+        normal: outward unit normal of the face in S.
+        contact_range: [a_lo, a_hi] of admissible contact positions.
+        radius: pusher radius, non-dimensional.
+        mu: pusher/slider friction coefficient.
+        vertices: slider vertices used in the displacement cost, non-dimensional.
+        num_knots: knot points in the mode.
+        half_workspace: bound on |p_x|, |p_y|, non-dimensional.
+        max_force: bound on λ_n (largest translation per step), non-dimensional.
+        max_rotation: largest rotation per step (rad).
+        costs: cost weights.
+    """
+
+    name: str
+    face: int
+    v0: np.ndarray
+    v1: np.ndarray
+    normal: np.ndarray
+    contact_range: tuple[float, float]
+    radius: float
+    mu: float
+    vertices: np.ndarray
+    num_knots: int
+    half_workspace: float
+    max_force: float
+    max_rotation: float
+    costs: CostConfig
+
+    @property
+    def tangent(self) -> np.ndarray:
+        d = self.v1 - self.v0
+        return d / np.linalg.norm(d)
+
+    def contact_point(self, a):
+        """r(a) = v0 + a (v1 − v0), the contact point in S (non-dimensional)."""
+        return self.v0 + a * (self.v1 - self.v0)
+
+    def pusher_position(self, a):
+        """q = r(a) + R n: the pusher centre touching the face."""
+        return self.contact_point(a) + self.radius * self.normal
+
+    def force_in_slider_frame(self, lam) -> np.ndarray:
+        """λ in S from its (normal, friction) components."""
+        return -lam[0] * self.normal + lam[1] * self.tangent
+
+    def add_to(self, prog) -> FaceVariables:
+        """Add this mode's variables, constraints and costs to ``prog``."""
+        K = self.num_knots
+        p = prog.NewContinuousVariables(K, 2, f"{self.name}_p")
+        c = prog.NewContinuousVariables(K, f"{self.name}_c")
+        s = prog.NewContinuousVariables(K, f"{self.name}_s")
+        lam = prog.NewContinuousVariables(K - 1, 2, f"{self.name}_lam")
+        a = prog.NewContinuousVariables(1, f"{self.name}_a")[0]
+        W = self.half_workspace
+        prog.AddBoundingBoxConstraint(-W, W, p.ravel())
+        prog.AddBoundingBoxConstraint(-1.0, 1.0, c)
+        prog.AddBoundingBoxConstraint(-1.0, 1.0, s)
+        prog.AddBoundingBoxConstraint(self.contact_range[0], self.contact_range[1], a)
+        prog.AddBoundingBoxConstraint(0.0, self.max_force, lam[:, 0])
+        prog.AddBoundingBoxConstraint(-self.mu * self.max_force, self.mu * self.max_force, lam[:, 1])
+        for k in range(K):
+            prog.AddQuadraticConstraint(c[k] ** 2 + s[k] ** 2, 1.0, 1.0).evaluator().set_description("so2")
+        r = self.contact_point(a)
+        for k in range(K - 1):
+            prog.AddLinearConstraint(lam[k, 1] <= self.mu * lam[k, 0])
+            prog.AddLinearConstraint(-lam[k, 1] <= self.mu * lam[k, 0])
+            f_S = self.force_in_slider_frame(lam[k])
+            step = _rot(c[k], s[k]) @ f_S
+            for d in range(2):
+                prog.AddQuadraticConstraint(p[k + 1, d] - p[k, d] - step[d], 0.0, 0.0).evaluator().set_description(
+                    "dynamics"
+                )
+            torque = r[0] * f_S[1] - r[1] * f_S[0]
+            sin_step = c[k] * s[k + 1] - s[k] * c[k + 1]
+            prog.AddQuadraticConstraint(sin_step - torque, 0.0, 0.0).evaluator().set_description("torque")
+            cos_step = c[k] * c[k + 1] + s[k] * s[k + 1]
+            prog.AddQuadraticConstraint(cos_step, math.cos(self.max_rotation), np.inf).evaluator().set_description(
+                "rotation"
+            )
+            prog.AddQuadraticCost(self._step_cost(p, c, s, lam, k), is_convex=True)
+        prog.AddLinearCost(self.costs.contact_cost)
+        return FaceVariables(p, c, s, lam, a)
+
+    def _step_cost(self, p, c, s, lam, k):
+        dp = p[k + 1] - p[k]
+        dc, ds = c[k + 1] - c[k], s[k + 1] - s[k]
+        total = 0
+        for v in self.vertices:
+            dx = dp[0] + dc * v[0] - ds * v[1]
+            dy = dp[1] + ds * v[0] + dc * v[1]
+            total = total + dx * dx + dy * dy
+        w = self.costs
+        return w.w_vertex * total / len(self.vertices) + w.w_force * (lam[k, 0] ** 2 + lam[k, 1] ** 2)
+
+    def groups(self, v: FaceVariables) -> list[list]:
+        """Band sparsity: the variables of each consecutive knot pair, plus a."""
+        return [
+            [*v.p[k], v.c[k], v.s[k], *v.lam[k], *v.p[k + 1], v.c[k + 1], v.s[k + 1], v.a]
+            for k in range(self.num_knots - 1)
+        ]
+
+    def ports(self, v: FaceVariables) -> dict[str, np.ndarray]:
+        q = self.pusher_position(v.a)
+        return {
+            "first": np.array([v.p[0, 0], v.p[0, 1], v.c[0], v.s[0], q[0], q[1]]),
+            "last": np.array([v.p[-1, 0], v.p[-1, 1], v.c[-1], v.s[-1], q[0], q[1]]),
+        }
+
+
+@dataclass(frozen=True)
+class NonCollisionMode:
+    """Pusher moving freely in ``region`` while the slider rests (see module docstring).
+
+    Attributes:
+        name: vertex name.
+        region: collision-free region (non-dimensional A q ≤ b).
+        num_knots: pusher knot points.
+        half_workspace: bound on |p_x|, |p_y|, non-dimensional.
+        costs: cost weights.
+    """
+
+    name: str
+    region: Region
+    num_knots: int
+    half_workspace: float
+    costs: CostConfig
+
+    def add_to(self, prog) -> FreeVariables:
+        """Add this mode's variables, convex constraints and costs to ``prog``."""
+        from pydrake.solvers import LorentzConeConstraint, RotatedLorentzConeConstraint
+
+        K = self.num_knots
+        p = prog.NewContinuousVariables(2, f"{self.name}_p")
+        c, s = prog.NewContinuousVariables(2, f"{self.name}_cs")
+        q = prog.NewContinuousVariables(K, 2, f"{self.name}_q")
+        t = prog.NewContinuousVariables(max(K - 2, 0), f"{self.name}_t")
+        W = self.half_workspace
+        prog.AddBoundingBoxConstraint(-W, W, p)
+        prog.AddBoundingBoxConstraint(-1.0, 1.0, np.array([c, s]))
+        # c² + s² ≤ 1 as the cone ‖(c, s)‖ ≤ 1.
+        prog.AddConstraint(LorentzConeConstraint(np.array([[0, 0], [1, 0], [0, 1.0]]), np.array([1.0, 0, 0])), [c, s])
+        A, b = self.region.A, self.region.b
+        for k in range(K):
+            prog.AddLinearConstraint(A, -np.inf * np.ones(len(b)), b, q[k])
+        n, offset = self.region.distance_normal, self.region.distance_offset
+        for j, tj in enumerate(t):
+            # t φ(q) ≥ 1 with φ(q) = nᵀq − offset: the rotated cone (t, φ, 1).
+            A_cone = np.array([[1.0, 0, 0], [0, n[0], n[1]], [0, 0, 0]])
+            prog.AddConstraint(
+                RotatedLorentzConeConstraint(A_cone, np.array([0.0, -offset, 1.0])), [tj, q[j + 1, 0], q[j + 1, 1]]
+            )
+        w = self.costs
+        for k in range(K - 1):
+            d = q[k + 1] - q[k]
+            prog.AddQuadraticCost(w.w_pusher * (d[0] * d[0] + d[1] * d[1]), is_convex=True)
+        if len(t):
+            prog.AddLinearCost(w.w_distance * np.ones(len(t)), 0.0, t)
+        return FreeVariables(p, c, s, q, t)
+
+    def ports(self, v: FreeVariables) -> dict[str, np.ndarray]:
+        head = [v.p[0], v.p[1], v.c, v.s]
+        return {
+            "first": np.array(head + [v.q[0, 0], v.q[0, 1]]),
+            "last": np.array(head + [v.q[-1, 0], v.q[-1, 1]]),
+        }

@@ -1,0 +1,155 @@
+"""The result of the pushing planner and its file format ``contactplan.pushing.plan/1``.
+
+See ``PLAN_FORMAT.md`` at the repository root for the knot semantics that
+:mod:`contactplan.pushing.checker` verifies.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from contactplan.errors import InputError
+from contactplan.pushing.modes import FaceContactMode
+from contactplan.pushing.problem import PushingProblem, rotation
+
+PLAN_FORMAT = "contactplan.pushing.plan/1"
+_ZERO_FORCE = 1e-7
+
+
+@dataclass(frozen=True)
+class Knot:
+    """One knot point in physical units (see PLAN_FORMAT.md).
+
+    Attributes:
+        t: time (s).
+        mode: name of the mode the knot belongs to.
+        slider: slider pose (x, y, θ) in W (m, m, rad).
+        pusher: pusher centre in W (m).
+        force: force of the pusher on the slider in W (N) during [t, t_next].
+        contact_face: face in contact, or None.
+    """
+
+    t: float
+    mode: str
+    slider: tuple[float, float, float]
+    pusher: tuple[float, float]
+    force: tuple[float, float]
+    contact_face: int | None
+
+    def to_json(self) -> dict:
+        return {
+            "t": self.t,
+            "mode": self.mode,
+            "slider": list(self.slider),
+            "pusher": list(self.pusher),
+            "force": list(self.force),
+            "contact_face": self.contact_face,
+        }
+
+
+@dataclass(frozen=True)
+class Plan:
+    """An immutable pushing plan: what was asked, what was found, how long it took.
+
+    Attributes:
+        document: the full plan file content (``contactplan.pushing.plan/1``).
+    """
+
+    document: dict = field(repr=False)
+
+    @property
+    def lower_bound(self) -> float:
+        return float(self.document["lower_bound"])
+
+    @property
+    def cost(self) -> float:
+        return float(self.document["cost"])
+
+    @property
+    def gap(self) -> float:
+        return float(self.document["gap"])
+
+    @property
+    def modes(self) -> list[str]:
+        return list(self.document["modes"])
+
+    @property
+    def knots(self) -> list[dict]:
+        return list(self.document["knots"])
+
+    @property
+    def stats(self) -> dict:
+        return dict(self.document.get("stats", {}))
+
+    def trajectory(self) -> dict[str, np.ndarray]:
+        """Arrays t (N,), slider (N, 3), pusher (N, 2), force (N, 2)."""
+        return {key: np.array([k[key] for k in self.knots], dtype=float) for key in ("t", "slider", "pusher", "force")}
+
+    def save(self, path: str | Path) -> Path:
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(self.document, indent=1))
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Plan":
+        try:
+            document = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError) as exc:
+            raise InputError(f"cannot read plan file {str(path)!r}: {exc}") from None
+        if document.get("format") != PLAN_FORMAT:
+            raise InputError(f"{str(path)!r} is not a {PLAN_FORMAT} file (format {document.get('format')!r}).")
+        return cls(document)
+
+
+def physical_knots(problem: PushingProblem, modes: dict, values: dict, path: tuple[str, ...]) -> list[Knot]:
+    """Turn the non-dimensional NLP solution on ``path`` into knots (see PLAN_FORMAT.md).
+
+    Face-contact force: the rate λ gives the direction of the generalized force
+    g = (λ, r × λ) on the limit surface; the physical force is F = f_max R_WS λ / ‖g‖.
+    Knot times follow the pusher's world displacement at the nominal pusher speed.
+    """
+    rho, ls = problem.rho, problem.limit_surface
+    raw: list[tuple[str, np.ndarray, np.ndarray, np.ndarray, int | None]] = []
+    for name in path[1:-1]:
+        mode, v = modes[name], values[name]
+        if isinstance(mode, FaceContactMode):
+            a = float(v["a"][0])
+            q = mode.pusher_position(a)
+            r = mode.contact_point(a)
+            for k in range(mode.num_knots):
+                theta = math.atan2(v["s"][k], v["c"][k])
+                p = v["p"][k] * rho
+                force = np.zeros(2)
+                if k < mode.num_knots - 1:
+                    lam_S = mode.force_in_slider_frame(v["lam"][k])
+                    g_norm = math.hypot(np.linalg.norm(lam_S), r[0] * lam_S[1] - r[1] * lam_S[0])
+                    if g_norm > _ZERO_FORCE:
+                        force = ls.f_max * rotation(theta) @ lam_S / g_norm
+                raw.append((name, np.array([p[0], p[1], theta]), p + rotation(theta) @ q * rho, force, mode.face))
+        else:
+            theta = math.atan2(v["s"][0], v["c"][0])
+            p = v["p"] * rho
+            for q in v["q"]:
+                raw.append((name, np.array([p[0], p[1], theta]), p + rotation(theta) @ q * rho, np.zeros(2), None))
+    # Unwrap θ from the start angle, then pin both ends to the requested poses (they
+    # agree to solver precision); the goal angle is taken modulo 2π.
+    thetas = np.unwrap([problem.start[2]] + [pose[2] for _, pose, *_ in raw])[1:]
+    for k, theta in enumerate(thetas):
+        raw[k][1][2] = theta
+    goal = problem.goal.copy()
+    goal[2] += 2 * math.pi * round((thetas[-1] - goal[2]) / (2 * math.pi))
+    raw[0] = (raw[0][0], problem.start.copy(), problem.pusher_start.copy(), raw[0][3], raw[0][4])
+    raw[-1] = (raw[-1][0], goal, problem.pusher_goal.copy(), raw[-1][3], raw[-1][4])
+    knots, t = [], 0.0
+    speed = problem.config.pusher_speed_mps
+    for k, (name, pose, pusher, force, face) in enumerate(raw):
+        if k > 0:
+            t += float(np.linalg.norm(pusher - raw[k - 1][2])) / speed
+        knots.append(Knot(t, name, tuple(map(float, pose)), tuple(map(float, pusher)), tuple(map(float, force)), face))
+    return knots

@@ -1,0 +1,152 @@
+"""The planar pushing planner: build, relax, round, certify.
+
+1. build   -- one vertex per contact mode; face modes relaxed to spectrahedra;
+2. relax   -- the GCS convex relaxation: a certified lower bound and edge flows;
+3. round   -- paths drawn from the flows, the convex restriction on each, then a local
+              NLP on the original non-convex constraints warm-started from it; every
+              candidate plan is verified by the independent checker and the cheapest
+              valid one is kept.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict
+
+import numpy as np
+
+from contactplan.errors import SolverError
+from contactplan.gcs.shortest_path import restrict, sample_paths, solve_relaxation
+from contactplan.pushing.checker import check_plan
+from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_mode_graph
+from contactplan.pushing.plan import PLAN_FORMAT, Plan, physical_knots
+from contactplan.pushing.problem import PushingProblem
+from contactplan.pushing.rounding import polish
+from contactplan.relax.tightness import moment_eigenvalue_ratios, quadratic_equality_violations
+
+log = logging.getLogger(__name__)
+
+
+def _tightness(mg: ModeGraph, candidate) -> dict:
+    """λ₂/λ₁ of every moment block and worst quadratic-equality violation on the path."""
+    ratios, violations = [], {}
+    for name in candidate.vertices:
+        relaxation = mg.relaxations.get(name)
+        if relaxation is None:
+            continue
+        prog = relaxation.program
+        values = candidate.values[name]
+
+        def get(variables, prog=prog, values=values):
+            return values[prog.FindDecisionVariableIndices(np.ravel(variables))]
+
+        ratios += moment_eigenvalue_ratios(get, relaxation.moment_blocks)
+        for family, worst in quadratic_equality_violations(relaxation.original, get).items():
+            violations[family] = max(violations.get(family, 0.0), worst)
+    return {"eigenvalue_ratios": ratios, "max_eigenvalue_ratio": max(ratios, default=0.0), "equality_violation": violations}
+
+
+class PushingPlanner:
+    """Plans a push for a :class:`PushingProblem` (see module docstring).
+
+    Example:
+        >>> plan = PushingPlanner().plan(problem)     # doctest: +SKIP
+        >>> plan.lower_bound, plan.cost, plan.gap     # doctest: +SKIP
+    """
+
+    def plan(self, problem: PushingProblem) -> Plan:
+        """Return the best checker-valid plan found.
+
+        Raises:
+            InfeasibleProblemError: the relaxation proves the goal unreachable.
+            SolverError: the relaxation failed, or no rounded path gave a valid plan.
+        """
+        cfg = problem.config
+        t0 = time.perf_counter()
+        log.info("[1/3] building the mode graph for slider %r", problem.slider.name)
+        mg = build_mode_graph(problem)
+        t_build = time.perf_counter() - t0
+
+        log.info("[2/3] solving the GCS relaxation (%d vertices, %d edges)", mg.size["vertices"], mg.size["edges"])
+        relaxed = solve_relaxation(mg.graph, SOURCE, TARGET, cfg.solver)
+        t_relax = time.perf_counter() - t0 - t_build
+
+        log.info("[3/3] rounding: sampling up to %d paths", cfg.num_paths)
+        paths = sample_paths(mg.graph, SOURCE, TARGET, relaxed, cfg.num_paths, cfg.seed)
+        candidates = sorted((restrict(mg.graph, p, cfg.solver) for p in paths), key=lambda c: c.cost)
+        attempts, best = [], None
+        for candidate in candidates:
+            if not np.isfinite(candidate.cost):
+                attempts.append({"path": list(candidate.vertices), "restriction": candidate.status})
+                continue
+            polished = polish(problem, mg, candidate)
+            attempt = {
+                "path": list(candidate.vertices),
+                "restriction": candidate.status,
+                "restriction_cost": candidate.cost,
+                "nlp": f"{polished.solver}:{polished.status}",
+                "nlp_cost": polished.cost,
+            }
+            attempts.append(attempt)
+            if not polished.success or (best is not None and polished.cost >= best[1].cost):
+                continue
+            document = self._document(problem, mg, relaxed.lower_bound, polished)
+            violations = check_plan(document)
+            attempt["checker_violations"] = len(violations)
+            if violations:
+                log.warning("path %s: plan fails the checker (%s)", candidate.vertices, violations[0].message)
+                continue
+            best = (candidate, polished, document)
+        t_round = time.perf_counter() - t0 - t_build - t_relax
+        if best is None:
+            raise SolverError(
+                f"no rounded path gave a valid plan ({len(paths)} paths tried: "
+                + "; ".join(f"{a.get('restriction')}/{a.get('nlp', '-')}" for a in attempts)
+                + ")",
+                solver=cfg.nlp_solver,
+                status="rounding_failed",
+            )
+        candidate, polished, document = best
+        document["stats"] = {
+            "times": {"build": t_build, "relax": t_relax, "round": t_round, "total": time.perf_counter() - t0},
+            "relaxation_status": relaxed.status,
+            "restriction_cost": candidate.cost,
+            "nlp_solver": polished.solver,
+            "nlp_status": polished.status,
+            "candidates": attempts,
+            "problem_size": mg.size,
+            "tightness": _tightness(mg, candidate),
+            "config": asdict(cfg),
+        }
+        plan = Plan(document)
+        log.info(
+            "plan: cost %.4g, lower bound %.4g, gap %.2f %%, modes %s",
+            plan.cost,
+            plan.lower_bound,
+            100 * plan.gap,
+            [m for m in plan.modes if m.startswith("face")],
+        )
+        return plan
+
+    @staticmethod
+    def _document(problem: PushingProblem, mg: ModeGraph, lower_bound: float, polished) -> dict:
+        knots = physical_knots(problem, mg.modes, polished.values, polished.path)
+        ph, ls = problem.config.physics, problem.limit_surface
+        return {
+            "format": PLAN_FORMAT,
+            "slider": problem.slider.to_json(),
+            "mass": ph.mass_kg,
+            "pusher_radius": ph.pusher_radius_m,
+            "friction": {"table": ph.friction_table, "pusher": ph.friction_pusher},
+            "limit_surface": {"f_max": ls.f_max, "tau_max": ls.tau_max},
+            "start": problem.start.tolist(),
+            "goal": problem.goal.tolist(),
+            "pusher_start": problem.pusher_start.tolist(),
+            "pusher_goal": problem.pusher_goal.tolist(),
+            "lower_bound": lower_bound,
+            "cost": polished.cost,
+            "gap": (polished.cost - lower_bound) / abs(lower_bound),
+            "modes": list(polished.path[1:-1]),
+            "knots": [k.to_json() for k in knots],
+        }

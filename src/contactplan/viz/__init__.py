@@ -1,0 +1,1 @@
+"""Figures and animations of plans (matplotlib, imported lazily by each function)."""

@@ -1,0 +1,269 @@
+"""Tests of the independent plan checker on hand-built plans.
+
+The slider is a 0.2 m square centred on its centroid; the pusher pushes on face 3, the
+left face x = −0.1 (outward normal −x). Pushing knots are integrated forward from the
+model of PLAN_FORMAT.md: w_k = κ g_k with g_k on the limit surface.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from contactplan.pushing.checker import CheckTolerances, Violation, check_plan, check_plan_file
+
+HALF = 0.1
+SQUARE = [[-HALF, -HALF], [HALF, -HALF], [HALF, HALF], [-HALF, HALF]]
+LEFT_FACE = 3
+RADIUS = 0.015
+MU_PUSHER = 0.1
+F_MAX = 0.4905
+TAU_MAX = 0.0375
+RHO = TAU_MAX / F_MAX
+
+
+def _rotation(theta: float) -> np.ndarray:
+    c, s = math.cos(theta), math.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def _knot(t: float, slider, pusher, force=(0.0, 0.0), face: int | None = None) -> dict:
+    return {
+        "t": float(t),
+        "mode": "free" if face is None else f"face_{face}",
+        "slider": [float(v) for v in slider],
+        "pusher": [float(v) for v in pusher],
+        "force": [float(v) for v in force],
+        "contact_face": face,
+    }
+
+
+def _push_knots(
+    contact_y: float,
+    force_angle: float,
+    kappa: float,
+    steps: int,
+    t0: float = 0.0,
+    force_scale: float = 1.0,
+    rotation_sign: float = 1.0,
+) -> list[dict]:
+    """Sticking contact on the left face at height ``contact_y``, from the pose (0, 0, 0).
+
+    The force in S points at ``force_angle`` from +x, scaled onto the limit surface (times
+    ``force_scale``); the slider follows w = κ g, with the rotation multiplied by
+    ``rotation_sign`` (1 for the true model). The last knot has zero force.
+    """
+    contact = np.array([-HALF, contact_y])
+    pusher_s = contact + np.array([-RADIUS, 0.0])
+    direction = np.array([math.cos(force_angle), math.sin(force_angle)])
+    unit_g = np.append(direction / F_MAX, (contact[0] * direction[1] - contact[1] * direction[0]) / TAU_MAX)
+    magnitude = 1.0 / np.linalg.norm(unit_g)
+    g = magnitude * unit_g
+    position, theta = np.zeros(2), 0.0
+    knots = []
+    for k in range(steps + 1):
+        rotation = _rotation(theta)
+        force = force_scale * magnitude * rotation @ direction if k < steps else np.zeros(2)
+        knots.append(_knot(t0 + k, [*position, theta], position + rotation @ pusher_s, force, LEFT_FACE))
+        position = position + rotation @ (RHO * kappa * g[:2])
+        theta += math.asin(rotation_sign * kappa * g[2])
+    return knots
+
+
+def _plan(knots: list[dict], vertices=SQUARE, parts=None) -> dict:
+    return {
+        "format": "contactplan.pushing.plan/1",
+        "slider": {"name": "box", "vertices": vertices, "parts": parts or [vertices]},
+        "mass": 0.1,
+        "pusher_radius": RADIUS,
+        "friction": {"table": 0.5, "pusher": MU_PUSHER},
+        "limit_surface": {"f_max": F_MAX, "tau_max": TAU_MAX},
+        "start": list(knots[0]["slider"]),
+        "goal": list(knots[-1]["slider"]),
+        "pusher_start": list(knots[0]["pusher"]),
+        "pusher_goal": list(knots[-1]["pusher"]),
+        "lower_bound": 1.0,
+        "cost": 1.0,
+        "gap": 0.0,
+        "modes": sorted({knot["mode"] for knot in knots}),
+        "knots": knots,
+        "stats": {},
+    }
+
+
+def _translation_plan(approach_from=(-0.3, 0.0)) -> dict:
+    """Free approach to the centre of the left face, then four pushes of 0.01 m along +x."""
+    approach = _knot(0.0, [0.0, 0.0, 0.0], approach_from)
+    return _plan([approach, *_push_knots(0.0, 0.0, 0.01 / RHO, steps=4, t0=1.0)])
+
+
+def _rotation_plan(**kwargs) -> dict:
+    return _plan(_push_knots(contact_y=0.05, force_angle=0.05, kappa=0.02, steps=10, **kwargs))
+
+
+def _checks(violations: list[Violation]) -> set[str]:
+    return {violation.check for violation in violations}
+
+
+def test_translation_plan_is_valid():
+    plan = _translation_plan()
+    assert plan["knots"][1]["force"] == pytest.approx([F_MAX, 0.0])
+    assert plan["knots"][2]["slider"] == pytest.approx([0.01, 0.0, 0.0])
+    assert check_plan(plan) == []
+
+
+def test_rotating_plan_is_valid():
+    plan = _rotation_plan()
+    assert abs(plan["goal"][2]) > 0.05
+    assert check_plan(plan) == []
+
+
+def test_goal_angle_is_compared_modulo_two_pi():
+    plan = _rotation_plan()
+    plan["goal"][2] += 2 * math.pi
+    assert check_plan(plan) == []
+
+
+def test_wrong_boundary_condition():
+    plan = _translation_plan()
+    plan["goal"][0] += 0.01
+    violations = check_plan(plan)
+    assert _checks(violations) == {"boundary"}
+    assert violations[0].knot == len(plan["knots"]) - 1
+    assert violations[0].value == pytest.approx(0.01)
+
+
+def test_decreasing_time():
+    plan = _translation_plan()
+    plan["knots"][3]["t"] = 0.5
+    assert _checks(check_plan(plan)) == {"time"}
+
+
+def test_pusher_penetrating_at_a_knot():
+    violations = check_plan(_translation_plan(approach_from=(-0.05, 0.0)))
+    assert _checks(violations) == {"penetration"}
+    assert {violation.knot for violation in violations} == {0}
+
+
+def test_free_segment_through_the_slider():
+    violations = check_plan(_translation_plan(approach_from=(0.3, 0.0)))
+    assert _checks(violations) == {"penetration"}
+    assert "segment" in violations[0].message
+
+
+def test_union_of_parts_with_pusher_in_the_notch():
+    parts = [[[0, 0], [2, 0], [2, 1], [0, 1]], [[0, 1], [1, 1], [1, 2], [0, 2]]]
+    outline = [[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]]
+    notch = 1.0 + RADIUS / math.sqrt(2)
+    inside = 1.0 + RADIUS / 2
+
+    def single_knot(pusher):
+        return _plan([_knot(0.0, [0.0, 0.0, 0.0], pusher)], vertices=outline, parts=parts)
+
+    assert check_plan(single_knot([1.0 + RADIUS, 1.0 + RADIUS])) == []
+    assert _checks(check_plan(single_knot([notch, notch]))) == {"penetration"}
+    assert _checks(check_plan(single_knot([inside, inside]))) == {"penetration"}
+
+
+def test_force_outside_friction_cone():
+    plan = _plan(_push_knots(contact_y=0.05, force_angle=0.3, kappa=0.02, steps=5))
+    violations = check_plan(plan)
+    assert _checks(violations) == {"friction"}
+    assert len(violations) == 5
+
+
+def test_force_without_contact_face():
+    plan = _translation_plan()
+    plan["knots"][2]["contact_face"] = None
+    assert _checks(check_plan(plan)) == {"contact"}
+
+
+def test_pusher_not_touching_its_face():
+    plan = _translation_plan()
+    plan["knots"][0]["contact_face"] = LEFT_FACE
+    violations = check_plan(plan)
+    assert _checks(violations) == {"contact"}
+    assert violations[0].value == pytest.approx(0.3 - HALF - RADIUS)
+
+
+def test_slider_moving_without_force():
+    plan = _translation_plan()
+    plan["knots"][2]["force"] = [0.0, 0.0]
+    violations = check_plan(plan)
+    assert _checks(violations) == {"unforced_motion"}
+    assert violations[0].knot == 2
+
+
+def test_force_off_the_limit_surface():
+    violations = check_plan(_rotation_plan(force_scale=2.0))
+    assert _checks(violations) == {"limit_surface"}
+    assert violations[0].value == pytest.approx(1.0)
+
+
+def test_twist_not_along_the_limit_surface_normal():
+    assert _checks(check_plan(_rotation_plan(rotation_sign=-1.0))) == {"dynamics"}
+
+
+def test_pusher_sliding_on_the_face():
+    plan = _translation_plan()
+    for j, knot in enumerate(plan["knots"][2:], start=1):
+        knot["pusher"][1] += 0.002 * j
+    plan["pusher_goal"] = list(plan["knots"][-1]["pusher"])
+    assert "sticking" in _checks(check_plan(plan))
+
+
+def test_nonzero_force_at_the_last_knot():
+    plan = _translation_plan()
+    plan["knots"][-1]["force"] = [F_MAX, 0.0]
+    assert _checks(check_plan(plan)) == {"final_force"}
+
+
+def test_nan_in_a_knot():
+    plan = _translation_plan()
+    plan["knots"][2]["force"][0] = math.nan
+    violations = check_plan(plan)
+    assert [(v.knot, v.check) for v in violations] == [(2, "format")]
+    assert "NaN" in violations[0].message
+
+
+def test_wrong_format_string():
+    plan = _translation_plan()
+    plan["format"] = "contactplan.pushing.plan/0"
+    assert [(v.knot, v.check) for v in check_plan(plan)] == [(None, "format")]
+
+
+@pytest.mark.parametrize("key", ["slider", "limit_surface", "knots", "pusher_goal"])
+def test_missing_key(key):
+    plan = _translation_plan()
+    del plan[key]
+    violations = check_plan(plan)
+    assert _checks(violations) == {"format"}
+    assert key in violations[0].message
+
+
+def test_not_an_object():
+    assert _checks(check_plan([])) == {"format"}
+
+
+def test_clockwise_outline_is_a_format_error():
+    plan = _translation_plan()
+    plan["slider"]["vertices"] = SQUARE[::-1]
+    assert _checks(check_plan(plan)) == {"format"}
+
+
+def test_tolerances_are_used():
+    plan = _translation_plan()
+    plan["goal"][0] += 0.01
+    assert check_plan(plan, CheckTolerances(position_m=0.02)) == []
+
+
+def test_check_plan_file(tmp_path):
+    path = tmp_path / "plan.json"
+    path.write_text(json.dumps(_rotation_plan()))
+    assert check_plan_file(path) == []
+    path.write_text("{not json")
+    assert _checks(check_plan_file(path)) == {"format"}
+    assert _checks(check_plan_file(tmp_path / "missing.json")) == {"format"}
