@@ -73,12 +73,21 @@ _CONIC = (
 
 
 class ConvexGraph:
-    """Builder of a ``GraphOfConvexSets`` whose vertices and edges are addressed by name."""
+    """Builder of a ``GraphOfConvexSets`` whose vertices and edges are addressed by name.
 
-    def __init__(self) -> None:
+    With ``costs_on_edges`` (the default) the cost ℓ_v of a vertex is charged on each
+    incoming edge e, evaluated on that edge's copy of x_v. A path pays the same, but
+    the relaxation pays Σ_e φ_e ℓ_v(z_e/φ_e) ≥ φ_v ℓ_v(Σ_e z_e/φ_v): flows entering v
+    from different edges can no longer average their states to lower a convex cost,
+    which tightens the lower bound.
+    """
+
+    def __init__(self, costs_on_edges: bool = True) -> None:
         from pydrake.geometry.optimization import GraphOfConvexSets
 
         self.gcs = GraphOfConvexSets()
+        self.costs_on_edges = costs_on_edges
+        self._costs: dict[str, list] = {}
         self.vertices: dict[str, object] = {}
         self.programs: dict[str, VertexProgram] = {}
         self.edges: dict[tuple[str, str], object] = {}
@@ -110,8 +119,10 @@ class ConvexGraph:
         for getter in _CONIC:
             for binding in getattr(prog, getter)():
                 vertex.AddConstraint(Binding[Constraint](binding.evaluator(), local(binding.variables())))
-        for binding in prog.GetAllCosts():
-            vertex.AddCost(Binding[Cost](binding.evaluator(), local(binding.variables())))
+        self._costs[name] = [(b.evaluator(), prog.FindDecisionVariableIndices(b.variables())) for b in prog.GetAllCosts()]
+        if not self.costs_on_edges:
+            for evaluator, index in self._costs[name]:
+                vertex.AddCost(Binding[Cost](evaluator, x[index]))
         substitution = {var: x[i] for i, var in enumerate(prog.decision_variables())}
         self._ports[name] = {
             port: np.array([_as_expression(expr).Substitute(substitution) for expr in np.ravel(exprs)])
@@ -129,9 +140,14 @@ class ConvexGraph:
         pv = self._ports[v].get(port_v, self._ports[v].get("state"))
         if pu is None or pv is None or len(pu) != len(pv):
             raise InputError(f"edge {u!r} -> {v!r}: ports {port_u!r}/{port_v!r} do not match")
+        from pydrake.solvers import Binding, Cost
+
         edge = self.gcs.AddEdge(self.vertices[u], self.vertices[v], f"{u}->{v}")
         for a, c in zip(pu, pv):
             edge.AddConstraint(a == c)
+        if self.costs_on_edges:
+            for evaluator, index in self._costs.get(v, []):
+                edge.AddCost(Binding[Cost](evaluator, edge.xv()[index]))
         self.edges[(u, v)] = edge
 
     def vertex_values(self, name: str, result) -> np.ndarray:

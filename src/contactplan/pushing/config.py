@@ -73,7 +73,12 @@ class PushingConfig:
         physics: physical parameters.
         costs: cost weights.
         knots_face: knot points per face-contact mode (≥ 2).
-        knots_free: knot points per non-collision mode (≥ 2).
+        free_steps: straight pusher steps per collision-free region in non-collision
+            modes (≥ 1).
+        graph_layout: ``"regions"`` (default): the talk's layout, one non-collision
+            vertex per region and per pair of faces; ``"routes"``: one vertex per route
+            (sequence of regions) between two contacts.
+        routes_per_pair: shortest region routes kept between two regions (``"routes"``).
         workspace_m: side length of the square workspace centred at the origin (m).
         max_step_rotation_rad: largest slider rotation between two knots (rad, < π/2).
         max_step_translation_m: largest slider translation between two knots (m).
@@ -88,7 +93,9 @@ class PushingConfig:
     physics: PhysicsConfig = field(default_factory=PhysicsConfig)
     costs: CostConfig = field(default_factory=CostConfig)
     knots_face: int = 3
-    knots_free: int = 3
+    free_steps: int = 2
+    graph_layout: str = "regions"
+    routes_per_pair: int = 2
     workspace_m: float = 0.6
     max_step_rotation_rad: float = math.pi / 3
     max_step_translation_m: float = 0.2
@@ -100,10 +107,12 @@ class PushingConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("knots_face", "knots_free"):
+        for name, low in (("knots_face", 2), ("free_steps", 1), ("routes_per_pair", 1)):
             value = getattr(self, name)
-            if not isinstance(value, int) or value < 2:
-                raise InputError(f"PushingConfig.{name} must be an integer ≥ 2; got {value!r}.")
+            if not isinstance(value, int) or value < low:
+                raise InputError(f"PushingConfig.{name} must be an integer ≥ {low}; got {value!r}.")
+        if self.graph_layout not in ("routes", "regions"):
+            raise InputError(f"PushingConfig.graph_layout must be 'routes' or 'regions'; got {self.graph_layout!r}.")
         if not isinstance(self.num_paths, int) or self.num_paths < 1:
             raise InputError(f"PushingConfig.num_paths must be an integer ≥ 1; got {self.num_paths!r}.")
         _positive(

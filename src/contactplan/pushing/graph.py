@@ -1,18 +1,20 @@
 """Wiring of the contact-mode graph of seed talk 000.
 
-Vertices: one face-contact mode f_i per usable face; for each unordered pair of faces
-{i, j} a copy n^{ij}_k of every collision-free region R_k (so a path can travel from
-f_i to f_j without reusing a vertex), one copy for the approach from the source and one
-for the retreat to the target. Edges (continuity of the port (p, c, s, q)):
+Face-contact vertices f_i (one per face the pusher can touch) carry the SDP relaxation
+of their QCQP; non-collision vertices are convex programs and enter as they are. Edges
+impose continuity of the port (p, c, s, q). Two layouts of the non-collision part:
 
-* n_k ↔ n_l within one copy whenever R_k ∩ R_l ≠ ∅;
-* f_i ↔ n^{ij}_{r(i)} and f_j ↔ n^{ij}_{r(j)}, where r(i) is the region in front of face i;
-* source → n^{start}_k if the pusher start lies in R_k, n^{start}_{r(i)} → f_i;
-* f_i → n^{end}_{r(i)}, n^{end}_k → target if the pusher goal lies in R_k;
-* n^{start}_k → target (pure pusher motion when start and goal poses coincide).
+``"regions"`` (the talk, default): for each unordered pair of faces {i, j} a copy n^{ij}_k of
+every collision-free region R_k, with n_k ↔ n_l whenever R_k ∩ R_l ≠ ∅ and
+f_i ↔ n^{ij}_{r(i)}, f_j ↔ n^{ij}_{r(j)} (r(i): the region in front of face i); one
+more copy for the approach from the source and one for the retreat to the target.
 
-Face-contact vertices carry the SDP relaxation of their QCQP; non-collision vertices
-are convex programs and enter as they are.
+``"routes"``: one vertex per *route*, a short sequence of adjacent regions,
+that carries the whole free motion between two contacts: f_i → route(r(i) … r(j)) → f_j
+for every ordered pair of faces, source → route → f_i, f_i → route → target and
+source → route → target. Same paths, fewer places where the relaxation can split flow
+(and so move the slider for free while it should rest): a higher lower bound, at the
+price of a larger face-vertex degree; see benchmarks/RESULTS.md.
 """
 
 from __future__ import annotations
@@ -20,9 +22,7 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass, field
-from itertools import combinations
-
-import numpy as np
+from itertools import combinations, permutations
 
 from contactplan.errors import InputError
 from contactplan.gcs.graph import ConvexGraph, VertexProgram
@@ -99,79 +99,146 @@ def face_modes(problem: PushingProblem) -> list[FaceContactMode]:
     return modes
 
 
-def build_mode_graph(problem: PushingProblem) -> ModeGraph:
-    """Build and relax every mode, then wire the graph (see module docstring)."""
-    from pydrake.solvers import MathematicalProgram
+def shortest_routes(adjacency: list[tuple[int, int]], n: int, a: int, b: int, count: int) -> list[tuple[int, ...]]:
+    """The ``count`` simple region paths from a to b with the fewest regions."""
+    neighbours: dict[int, list[int]] = {k: [] for k in range(n)}
+    for k, l in adjacency:
+        neighbours[k].append(l)
+        neighbours[l].append(k)
+    found: list[tuple[int, ...]] = []
 
-    start_time = time.perf_counter()
-    cfg, rho = problem.config, problem.rho
-    half_ws = 0.5 * cfg.workspace_m / rho
-    regions = [
-        _scaled_region(r, rho)
-        for r in collision_free_regions(problem.slider, cfg.physics.pusher_radius_m, problem.region_half_side_m)
-    ]
-    region_of_face = {f: k for k, r in enumerate(regions) for f in r.faces}
-    adjacency = region_adjacency(regions)
-    mg = ModeGraph(graph=ConvexGraph(), regions=regions)
-    g = mg.graph
+    def extend(path: tuple[int, ...]) -> None:
+        if path[-1] == b:
+            found.append(path)
+            return
+        for nxt in neighbours[path[-1]]:
+            if nxt not in path:
+                extend(path + (nxt,))
 
-    src, tgt = problem.port_value(problem.start, problem.pusher_start), problem.port_value(problem.goal, problem.pusher_goal)
-    g.add_point(SOURCE, src)
-    g.add_point(TARGET, tgt)
+    extend((a,))
+    return sorted(found, key=lambda p: (len(p), p))[:count]
 
-    faces = [m for m in face_modes(problem) if m.face in region_of_face]
-    for mode in faces:
+
+class _Builder:
+    """Adds modes to a :class:`ModeGraph` and wires it."""
+
+    def __init__(self, problem: PushingProblem) -> None:
+        cfg, rho = problem.config, problem.rho
+        self.problem, self.cfg = problem, cfg
+        self.half_ws = 0.5 * cfg.workspace_m / rho
+        regions = collision_free_regions(problem.slider, cfg.physics.pusher_radius_m, problem.region_half_side_m)
+        self.regions = [_scaled_region(r, rho) for r in regions]
+        self.region_of_face = {f: k for k, r in enumerate(self.regions) for f in r.faces}
+        self.adjacency = region_adjacency(self.regions)
+        self.mg = ModeGraph(graph=ConvexGraph(), regions=self.regions)
+        src = problem.port_value(problem.start, problem.pusher_start)
+        tgt = problem.port_value(problem.goal, problem.pusher_goal)
+        self.mg.graph.add_point(SOURCE, src)
+        self.mg.graph.add_point(TARGET, tgt)
+        self.start_regions = [k for k, r in enumerate(self.regions) if r.contains(src[4:])]
+        self.goal_regions = [k for k, r in enumerate(self.regions) if r.contains(tgt[4:])]
+        if not self.start_regions:
+            raise InputError(
+                f"pusher start {problem.pusher_start.tolist()} lies in no collision-free region "
+                "of the slider at its start pose (too close to a corner?)."
+            )
+        if not self.goal_regions:
+            raise InputError(
+                f"pusher goal {problem.pusher_goal.tolist()} lies in no collision-free region "
+                "of the slider at its goal pose (too close to a corner?)."
+            )
+
+    def add_faces(self) -> list[FaceContactMode]:
+        from pydrake.solvers import MathematicalProgram
+
+        faces = [m for m in face_modes(self.problem) if m.face in self.region_of_face]
+        for mode in faces:
+            prog = MathematicalProgram()
+            variables = mode.add_to(prog, redundant=True)
+            relaxation = relax(prog, mode.groups(variables), self.cfg.relaxation)
+            self.mg.graph.add_vertex(mode.name, VertexProgram(relaxation.program, mode.ports(variables), variables))
+            self.mg.modes[mode.name] = mode
+            self.mg.relaxations[mode.name] = relaxation
+        return faces
+
+    def add_free(self, name: str, route: tuple[int, ...]) -> str:
+        from pydrake.solvers import MathematicalProgram
+
+        mode = NonCollisionMode(
+            name, tuple(self.regions[k] for k in route), self.cfg.free_steps, self.half_ws, self.cfg.costs
+        )
         prog = MathematicalProgram()
         variables = mode.add_to(prog)
-        relaxation = relax(prog, mode.groups(variables), cfg.relaxation)
-        g.add_vertex(mode.name, VertexProgram(relaxation.program, mode.ports(variables), variables))
-        mg.modes[mode.name] = mode
-        mg.relaxations[mode.name] = relaxation
+        self.mg.graph.add_vertex(name, VertexProgram(prog, mode.ports(variables), variables))
+        self.mg.modes[name] = mode
+        return name
 
-    def add_region_copy(tag: str) -> list[str]:
-        names = []
-        for k, region in enumerate(regions):
-            mode = NonCollisionMode(f"free_{tag}_r{k}", region, cfg.knots_free, half_ws, cfg.costs)
-            prog = MathematicalProgram()
-            variables = mode.add_to(prog)
-            g.add_vertex(mode.name, VertexProgram(prog, mode.ports(variables), variables))
-            mg.modes[mode.name] = mode
-            names.append(mode.name)
-        for k, l in adjacency:
-            g.add_edge(names[k], names[l])
-            g.add_edge(names[l], names[k])
-        return names
+    def wire_regions(self, faces: list[FaceContactMode]) -> None:
+        g, rf = self.mg.graph, self.region_of_face
 
-    start_copy = add_region_copy("start")
-    q_start, q_goal = src[4:], tgt[4:]
-    for k, region in enumerate(regions):
-        if region.contains(q_start):
-            g.add_edge(SOURCE, start_copy[k], port_u="state")
-    for mode in faces:
-        g.add_edge(start_copy[region_of_face[mode.face]], mode.name)
+        def copy(tag: str) -> list[str]:
+            names = [self.add_free(f"free_{tag}_r{k}", (k,)) for k in range(len(self.regions))]
+            for k, l in self.adjacency:
+                g.add_edge(names[k], names[l])
+                g.add_edge(names[l], names[k])
+            return names
 
-    end_copy = add_region_copy("end")
-    for k, region in enumerate(regions):
-        if region.contains(q_goal):
-            g.add_edge(end_copy[k], TARGET, port_v="state")
-            g.add_edge(start_copy[k], TARGET, port_v="state")
-    for mode in faces:
-        g.add_edge(mode.name, end_copy[region_of_face[mode.face]])
+        start, end = copy("start"), copy("end")
+        for k in self.start_regions:
+            g.add_edge(SOURCE, start[k], port_u="state")
+        for k in self.goal_regions:
+            g.add_edge(end[k], TARGET, port_v="state")
+            g.add_edge(start[k], TARGET, port_v="state")
+        for f in faces:
+            g.add_edge(start[rf[f.face]], f.name)
+            g.add_edge(f.name, end[rf[f.face]])
+        for fi, fj in combinations(faces, 2):
+            names = copy(f"{fi.face}_{fj.face}")
+            for f in (fi, fj):
+                g.add_edge(f.name, names[rf[f.face]])
+                g.add_edge(names[rf[f.face]], f.name)
 
-    for fi, fj in combinations(faces, 2):
-        copy = add_region_copy(f"{fi.face}_{fj.face}")
-        for f in (fi, fj):
-            g.add_edge(f.name, copy[region_of_face[f.face]])
-            g.add_edge(copy[region_of_face[f.face]], f.name)
+    def wire_routes(self, faces: list[FaceContactMode]) -> None:
+        g, rf, n = self.mg.graph, self.region_of_face, len(self.regions)
+        count = self.cfg.routes_per_pair
 
-    if not any(u == SOURCE for u, _ in g.edges):
-        raise InputError(
-            f"pusher start {problem.pusher_start.tolist()} lies in no collision-free region of the slider at its start pose."
-        )
-    if not any(v == TARGET for _, v in g.edges):
-        raise InputError(
-            f"pusher goal {problem.pusher_goal.tolist()} lies in no collision-free region of the slider at its goal pose."
-        )
+        def routes(a: int, b: int) -> list[tuple[int, ...]]:
+            return shortest_routes(self.adjacency, n, a, b, count)
+
+        for s in self.start_regions:
+            for f in faces:
+                for k, route in enumerate(routes(s, rf[f.face])):
+                    name = self.add_free(f"approach_{f.face}_r{s}_{k}", route)
+                    g.add_edge(SOURCE, name, port_u="state")
+                    g.add_edge(name, f.name)
+            for t in self.goal_regions:
+                for k, route in enumerate(routes(s, t)):
+                    name = self.add_free(f"direct_r{s}_r{t}_{k}", route)
+                    g.add_edge(SOURCE, name, port_u="state")
+                    g.add_edge(name, TARGET, port_v="state")
+        for t in self.goal_regions:
+            for f in faces:
+                for k, route in enumerate(routes(rf[f.face], t)):
+                    name = self.add_free(f"retreat_{f.face}_r{t}_{k}", route)
+                    g.add_edge(f.name, name)
+                    g.add_edge(name, TARGET, port_v="state")
+        for fi, fj in permutations(faces, 2):
+            for k, route in enumerate(routes(rf[fi.face], rf[fj.face])):
+                name = self.add_free(f"transit_{fi.face}_{fj.face}_{k}", route)
+                g.add_edge(fi.name, name)
+                g.add_edge(name, fj.name)
+
+
+def build_mode_graph(problem: PushingProblem) -> ModeGraph:
+    """Build and relax every mode, then wire the graph (see module docstring)."""
+    start_time = time.perf_counter()
+    builder = _Builder(problem)
+    faces = builder.add_faces()
+    if problem.config.graph_layout == "regions":
+        builder.wire_regions(faces)
+    else:
+        builder.wire_routes(faces)
+    mg = builder.mg
     mg.build_time_s = time.perf_counter() - start_time
     log.info("graph built: %s in %.2f s", mg.size, mg.build_time_s)
     return mg

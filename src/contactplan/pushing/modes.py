@@ -39,6 +39,12 @@ from contactplan.pushing.regions import Region
 PORT_SIZE = 6
 
 
+def _indefinite():
+    from pydrake.solvers import QuadraticConstraint
+
+    return QuadraticConstraint.HessianType.kIndefinite
+
+
 def _rot(c, s) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
@@ -119,8 +125,12 @@ class FaceContactMode:
         """λ in S from its (normal, friction) components."""
         return -lam[0] * self.normal + lam[1] * self.tangent
 
-    def add_to(self, prog) -> FaceVariables:
-        """Add this mode's variables, constraints and costs to ``prog``."""
+    def add_to(self, prog, redundant: bool = False) -> FaceVariables:
+        """Add this mode's variables, constraints and costs to ``prog``.
+
+        With ``redundant``, also add constraints implied by the others on SO(2) that
+        tighten the relaxation: R_kᵀ (p_{k+1} − p_k) = λ_k and ‖p_{k+1} − p_k‖² = ‖λ_k‖².
+        """
         K = self.num_knots
         p = prog.NewContinuousVariables(K, 2, f"{self.name}_p")
         c = prog.NewContinuousVariables(K, f"{self.name}_c")
@@ -135,7 +145,7 @@ class FaceContactMode:
         prog.AddBoundingBoxConstraint(0.0, self.max_force, lam[:, 0])
         prog.AddBoundingBoxConstraint(-self.mu * self.max_force, self.mu * self.max_force, lam[:, 1])
         for k in range(K):
-            prog.AddQuadraticConstraint(c[k] ** 2 + s[k] ** 2, 1.0, 1.0).evaluator().set_description("so2")
+            prog.AddQuadraticConstraint(c[k] ** 2 + s[k] ** 2, 1.0, 1.0, _indefinite()).evaluator().set_description("so2")
         r = self.contact_point(a)
         for k in range(K - 1):
             prog.AddLinearConstraint(lam[k, 1] <= self.mu * lam[k, 0])
@@ -143,19 +153,30 @@ class FaceContactMode:
             f_S = self.force_in_slider_frame(lam[k])
             step = _rot(c[k], s[k]) @ f_S
             for d in range(2):
-                prog.AddQuadraticConstraint(p[k + 1, d] - p[k, d] - step[d], 0.0, 0.0).evaluator().set_description(
+                prog.AddQuadraticConstraint(p[k + 1, d] - p[k, d] - step[d], 0.0, 0.0, _indefinite()).evaluator().set_description(
                     "dynamics"
                 )
             torque = r[0] * f_S[1] - r[1] * f_S[0]
             sin_step = c[k] * s[k + 1] - s[k] * c[k + 1]
-            prog.AddQuadraticConstraint(sin_step - torque, 0.0, 0.0).evaluator().set_description("torque")
+            prog.AddQuadraticConstraint(sin_step - torque, 0.0, 0.0, _indefinite()).evaluator().set_description("torque")
+            if redundant:
+                self._add_redundant(prog, p, c, s, f_S, k)
             cos_step = c[k] * c[k + 1] + s[k] * s[k + 1]
-            prog.AddQuadraticConstraint(cos_step, math.cos(self.max_rotation), np.inf).evaluator().set_description(
+            prog.AddQuadraticConstraint(cos_step, math.cos(self.max_rotation), np.inf, _indefinite()).evaluator().set_description(
                 "rotation"
             )
             prog.AddQuadraticCost(self._step_cost(p, c, s, lam, k), is_convex=True)
         prog.AddLinearCost(self.costs.contact_cost)
         return FaceVariables(p, c, s, lam, a)
+
+    @staticmethod
+    def _add_redundant(prog, p, c, s, f_S, k) -> None:
+        dp = p[k + 1] - p[k]
+        back = _rot(c[k], s[k]).T @ dp
+        for d in range(2):
+            prog.AddQuadraticConstraint(back[d] - f_S[d], 0.0, 0.0, _indefinite()).evaluator().set_description("redundant")
+        norm_gap = dp[0] * dp[0] + dp[1] * dp[1] - f_S[0] * f_S[0] - f_S[1] * f_S[1]
+        prog.AddQuadraticConstraint(norm_gap, 0.0, 0.0, _indefinite()).evaluator().set_description("redundant")
 
     def _step_cost(self, p, c, s, lam, k):
         dp = p[k + 1] - p[k]
@@ -185,42 +206,51 @@ class FaceContactMode:
 
 @dataclass(frozen=True)
 class NonCollisionMode:
-    """Pusher moving freely in ``region`` while the slider rests (see module docstring).
+    """Pusher moving freely through ``regions`` while the slider rests.
+
+    The pusher path visits the regions in order with ``intervals`` straight steps in
+    each; the knots that end one region's steps and start the next lie in both regions,
+    so every step stays inside one convex collision-free region (see module docstring).
 
     Attributes:
         name: vertex name.
-        region: collision-free region (non-dimensional A q ≤ b).
-        num_knots: pusher knot points.
+        regions: collision-free regions in visiting order (non-dimensional A q ≤ b).
+        intervals: pusher steps per region.
         half_workspace: bound on |p_x|, |p_y|, non-dimensional.
         costs: cost weights.
     """
 
     name: str
-    region: Region
-    num_knots: int
+    regions: tuple[Region, ...]
+    intervals: int
     half_workspace: float
     costs: CostConfig
+
+    @property
+    def num_knots(self) -> int:
+        return len(self.regions) * self.intervals + 1
 
     def add_to(self, prog) -> FreeVariables:
         """Add this mode's variables, convex constraints and costs to ``prog``."""
         from pydrake.solvers import LorentzConeConstraint, RotatedLorentzConeConstraint
 
-        K = self.num_knots
+        K, m = self.num_knots, self.intervals
         p = prog.NewContinuousVariables(2, f"{self.name}_p")
         c, s = prog.NewContinuousVariables(2, f"{self.name}_cs")
         q = prog.NewContinuousVariables(K, 2, f"{self.name}_q")
-        t = prog.NewContinuousVariables(max(K - 2, 0), f"{self.name}_t")
+        t = prog.NewContinuousVariables(K - 2, f"{self.name}_t")
         W = self.half_workspace
         prog.AddBoundingBoxConstraint(-W, W, p)
         prog.AddBoundingBoxConstraint(-1.0, 1.0, np.array([c, s]))
         # c² + s² ≤ 1 as the cone ‖(c, s)‖ ≤ 1.
         prog.AddConstraint(LorentzConeConstraint(np.array([[0, 0], [1, 0], [0, 1.0]]), np.array([1.0, 0, 0])), [c, s])
-        A, b = self.region.A, self.region.b
-        for k in range(K):
-            prog.AddLinearConstraint(A, -np.inf * np.ones(len(b)), b, q[k])
-        n, offset = self.region.distance_normal, self.region.distance_offset
+        for l, region in enumerate(self.regions):
+            for k in range(l * m, (l + 1) * m + 1):
+                prog.AddLinearConstraint(region.A, -np.inf * np.ones(len(region.b)), region.b, q[k])
         for j, tj in enumerate(t):
             # t φ(q) ≥ 1 with φ(q) = nᵀq − offset: the rotated cone (t, φ, 1).
+            region = self.regions[j // m]
+            n, offset = region.distance_normal, region.distance_offset
             A_cone = np.array([[1.0, 0, 0], [0, n[0], n[1]], [0, 0, 0]])
             prog.AddConstraint(
                 RotatedLorentzConeConstraint(A_cone, np.array([0.0, -offset, 1.0])), [tj, q[j + 1, 0], q[j + 1, 1]]

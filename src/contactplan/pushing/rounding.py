@@ -99,7 +99,7 @@ def polish(problem: PushingProblem, mg: ModeGraph, candidate: PathCandidate) -> 
     result, used = None, ""
     for used, solver, options in _solvers(problem.config.nlp_solver):
         result = solver.Solve(prog, None, options)
-        if result.is_success():
+        if result.is_success() or status_name(result) == "InfeasibleConstraints":
             break
     elapsed = time.perf_counter() - start
     status = status_name(result)

@@ -26,10 +26,13 @@ class SolverChoice:
         name: ``"clarabel"`` (default, free), ``"scs"``, ``"csdp"`` or ``"mosek"``
             (licence needed).
         tolerance: relative/absolute gap and feasibility tolerance passed to the solver.
+        extra_options: further solver-specific options as (name, value) pairs, passed
+            through verbatim, e.g. ``(("static_regularization_constant", 1e-7),)``.
     """
 
     name: ConicSolverName = "clarabel"
     tolerance: float = 1e-7
+    extra_options: tuple[tuple[str, float | int | str], ...] = ()
 
     def __post_init__(self) -> None:
         if self.name not in ("clarabel", "scs", "csdp", "mosek"):
@@ -55,13 +58,16 @@ class SolverChoice:
         return solver
 
     def options(self):
-        from pydrake.solvers import ClarabelSolver, SolverOptions
+        from pydrake.solvers import ClarabelSolver, CsdpSolver, MosekSolver, ScsSolver, SolverOptions
 
         opts = SolverOptions()
         if self.name == "clarabel":
             sid = ClarabelSolver.id()
             for key in ("tol_gap_abs", "tol_gap_rel", "tol_feas", "tol_ktratio"):
                 opts.SetOption(sid, key, self.tolerance)
+        sid = {"clarabel": ClarabelSolver, "scs": ScsSolver, "csdp": CsdpSolver, "mosek": MosekSolver}[self.name].id()
+        for key, value in self.extra_options:
+            opts.SetOption(sid, key, value)
         return opts
 
 

@@ -1,0 +1,187 @@
+"""The ``contactplan`` command line: ``push``, ``implicit`` and ``check``.
+
+Exit codes: 0 success, 1 planning failed (solver failure, infeasible problem, a plan
+that fails the checker), 2 bad input (a one-line message naming the problem).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import re
+import sys
+from pathlib import Path
+
+from contactplan.errors import ContactPlanError, InputError
+
+log = logging.getLogger("contactplan")
+
+_VALUE_OPTIONS = ("--start", "--goal", "--pusher-start", "--pusher-goal")
+
+
+def _numbers(text: str, size: int, name: str) -> list[float]:
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError(f"{name} must be {size} comma-separated numbers; got {text!r}.") from None
+    if len(values) != size:
+        raise InputError(f"{name} must be {size} comma-separated numbers; got {text!r}.")
+    return values
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """Let ``--start -0.1,0,1`` work: argparse would read the value as an option."""
+    out, k = [], 0
+    while k < len(argv):
+        if argv[k] in _VALUE_OPTIONS and k + 1 < len(argv) and re.match(r"^-[\d.]", argv[k + 1]):
+            out.append(f"{argv[k]}={argv[k + 1]}")
+            k += 2
+        else:
+            out.append(argv[k])
+            k += 1
+    return out
+
+
+def _add_push(sub) -> None:
+    p = sub.add_parser("push", help="plan a planar push (GCS over contact modes)")
+    what = p.add_mutually_exclusive_group(required=True)
+    what.add_argument("--slider", help="shipped slider: box, sugar_box, triangle, convex_4, convex_5, tee")
+    what.add_argument("--vertices", type=Path, help='slider file {"vertices": [...]} or {"parts": [...]}')
+    what.add_argument("--instances", type=Path, help="batch: an instance file (see shared/instances)")
+    p.add_argument("--start", help="slider start pose X,Y,THETA (m, m, rad)")
+    p.add_argument("--goal", default="0,0,0", help="slider goal pose X,Y,THETA (default 0,0,0)")
+    p.add_argument("--pusher-start", default="-0.3,0", help="pusher start X,Y (default -0.3,0)")
+    p.add_argument("--pusher-goal", default=None, help="pusher goal X,Y (default: the pusher start)")
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--solver", default="clarabel", choices=["clarabel", "scs", "csdp", "mosek"])
+    p.add_argument("--paths", type=int, default=None, help="candidate paths to round (default 5)")
+    p.add_argument("--layout", choices=["regions", "routes"], default=None, help="non-collision graph layout")
+    p.add_argument("--dense", action="store_true", help="dense (one block per mode) instead of band-sparse SDP")
+    p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the animation")
+    p.add_argument("--workers", type=int, default=1, help="batch: parallel worker processes")
+
+
+def _push_config(args):
+    from contactplan.pushing.config import PushingConfig
+    from contactplan.relax.relaxation import RelaxationOptions
+    from contactplan.relax.solvers import SolverChoice
+
+    kwargs = {"solver": SolverChoice(args.solver)}
+    if args.paths is not None:
+        kwargs["num_paths"] = args.paths
+    if args.layout is not None:
+        kwargs["graph_layout"] = args.layout
+    if args.dense:
+        kwargs["relaxation"] = RelaxationOptions(sparsity="dense")
+    return PushingConfig(**kwargs)
+
+
+def _run_push(args) -> int:
+    config = _push_config(args)
+    if args.instances is not None:
+        from contactplan.pushing.batch import run_batch
+
+        entries = run_batch(args.instances, args.out, config, args.workers, not args.no_media)
+        solved = sum(e["success"] for e in entries)
+        log.info("%d of %d instances planned; summary in %s", solved, len(entries), args.out / "summary.json")
+        return 0 if solved == len(entries) else 1
+
+    from contactplan.pushing.geometry import load_slider_file, standard_slider
+    from contactplan.pushing.planner import PushingPlanner
+    from contactplan.pushing.problem import PushingProblem
+
+    if args.start is None:
+        raise InputError("--start X,Y,THETA is required unless --instances is given.")
+    slider = standard_slider(args.slider) if args.slider else load_slider_file(args.vertices)
+    pusher_start = _numbers(args.pusher_start, 2, "--pusher-start")
+    problem = PushingProblem(
+        slider,
+        _numbers(args.start, 3, "--start"),
+        _numbers(args.goal, 3, "--goal"),
+        pusher_start,
+        _numbers(args.pusher_goal, 2, "--pusher-goal") if args.pusher_goal else pusher_start,
+        config,
+    )
+    plan = PushingPlanner().plan(problem)
+    path = plan.save(args.out / "plan.json")
+    log.info("wrote %s", path)
+    if not args.no_media:
+        from contactplan.viz.pushing import write_media
+
+        for kind, media in write_media(plan.document, args.out).items():
+            log.info("wrote %s (%s)", media, kind)
+    print(
+        json.dumps(
+            {"plan": str(path), "lower_bound": plan.lower_bound, "cost": plan.cost, "gap": plan.gap,
+             "modes": [m for m in plan.modes if m.startswith("face")], "times": plan.stats["times"]}
+        )
+    )
+    return 0
+
+
+def _add_check(sub) -> None:
+    p = sub.add_parser("check", help="independently check a plan file; non-zero exit on a violation")
+    p.add_argument("plan", type=Path)
+
+
+def _run_check(args) -> int:
+    try:
+        fmt = json.loads(args.plan.read_text()).get("format", "")
+    except (OSError, json.JSONDecodeError, AttributeError) as exc:
+        raise InputError(f"cannot read plan file {str(args.plan)!r}: {exc}") from None
+    if fmt == "contactplan.implicit.plan/1":
+        from contactplan.implicit.checker import check_plan_file
+    else:
+        from contactplan.pushing.checker import check_plan_file
+    violations = check_plan_file(args.plan)
+    for v in violations:
+        where = getattr(v, "knot", getattr(v, "step", None))
+        print(f"VIOLATION [{v.check}] at {where}: {v.message}")
+    print(f"{args.plan}: {'OK' if not violations else f'{len(violations)} violation(s)'}")
+    return 0 if not violations else 1
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="contactplan", description="Global planning through contact with convex optimization."
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="debug logging")
+    parser.add_argument("-q", "--quiet", action="store_true", help="warnings only")
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_push(sub)
+    _add_check(sub)
+    try:
+        from contactplan.implicit.cli import add_parser as add_implicit
+    except ImportError:
+        add_implicit = None
+    if add_implicit is not None:
+        add_implicit(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = _join_negative_values(list(sys.argv[1:] if argv is None else argv))
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    level = logging.DEBUG if args.verbose else logging.WARNING if args.quiet else logging.INFO
+    logging.basicConfig(level=level, format="%(asctime)s %(levelname)s %(name)s: %(message)s", datefmt="%H:%M:%S")
+    logging.getLogger("drake").setLevel(logging.WARNING)
+    try:
+        if args.command == "push":
+            return _run_push(args)
+        if args.command == "check":
+            return _run_check(args)
+        from contactplan.implicit.cli import run as run_implicit
+
+        return run_implicit(args)
+    except InputError as exc:
+        print(f"contactplan: error: {exc}", file=sys.stderr)
+        return 2
+    except ContactPlanError as exc:
+        print(f"contactplan: planning failed: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
