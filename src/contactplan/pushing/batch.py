@@ -89,6 +89,7 @@ def plan_instance(
     media: bool,
 ) -> dict:
     """Plan one instance; never raises for a planning failure (it is reported)."""
+    logging.getLogger("drake").setLevel(logging.WARNING)
     from contactplan.pushing.planner import PushingPlanner
     from contactplan.pushing.problem import PushingProblem
 

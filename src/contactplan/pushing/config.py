@@ -78,7 +78,11 @@ class PushingConfig:
         graph_layout: ``"regions"`` (default): the talk's layout, one non-collision
             vertex per region and per pair of faces; ``"routes"``: one vertex per route
             (sequence of regions) between two contacts.
-        routes_per_pair: shortest region routes kept between two regions (``"routes"``).
+            ``"layered"``: routes, with the k-th contact of a path in its own copy of the
+            face vertices (k ≤ max_contacts), so the graph is acyclic and the
+            relaxation cannot circulate flow between faces.
+        routes_per_pair: shortest region routes kept between two regions.
+        max_contacts: face contacts a path may make (``"layered"``).
         workspace_m: side length of the square workspace centred at the origin (m).
         max_step_rotation_rad: largest slider rotation between two knots (rad, < π/2).
         max_step_translation_m: largest slider translation between two knots (m).
@@ -96,6 +100,7 @@ class PushingConfig:
     free_steps: int = 2
     graph_layout: str = "regions"
     routes_per_pair: int = 2
+    max_contacts: int = 3
     workspace_m: float = 0.6
     max_step_rotation_rad: float = math.pi / 3
     max_step_translation_m: float = 0.2
@@ -107,12 +112,14 @@ class PushingConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name, low in (("knots_face", 2), ("free_steps", 1), ("routes_per_pair", 1)):
+        for name, low in (("knots_face", 2), ("free_steps", 1), ("routes_per_pair", 1), ("max_contacts", 1)):
             value = getattr(self, name)
             if not isinstance(value, int) or value < low:
                 raise InputError(f"PushingConfig.{name} must be an integer ≥ {low}; got {value!r}.")
-        if self.graph_layout not in ("routes", "regions"):
-            raise InputError(f"PushingConfig.graph_layout must be 'routes' or 'regions'; got {self.graph_layout!r}.")
+        if self.graph_layout not in ("routes", "regions", "layered"):
+            raise InputError(
+                f"PushingConfig.graph_layout must be 'regions', 'routes' or 'layered'; got {self.graph_layout!r}."
+            )
         if not isinstance(self.num_paths, int) or self.num_paths < 1:
             raise InputError(f"PushingConfig.num_paths must be an integer ≥ 1; got {self.num_paths!r}.")
         _positive(

@@ -21,8 +21,10 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
-from itertools import combinations, permutations
+from dataclasses import dataclass, field, replace
+from itertools import combinations
+
+import numpy as np
 
 from contactplan.errors import InputError
 from contactplan.gcs.graph import ConvexGraph, VertexProgram
@@ -135,6 +137,8 @@ class _Builder:
         tgt = problem.port_value(problem.goal, problem.pusher_goal)
         self.mg.graph.add_point(SOURCE, src)
         self.mg.graph.add_point(TARGET, tgt)
+        self.ports = {"start": src, "goal": tgt}
+        self.start_equals_goal = bool(np.allclose(src[:4], tgt[:4], atol=1e-9))
         self.start_regions = [k for k, r in enumerate(self.regions) if r.contains(src[4:])]
         self.goal_regions = [k for k, r in enumerate(self.regions) if r.contains(tgt[4:])]
         if not self.start_regions:
@@ -148,10 +152,13 @@ class _Builder:
                 "of the slider at its goal pose (too close to a corner?)."
             )
 
-    def add_faces(self) -> list[FaceContactMode]:
+    def add_faces(self, tag: str = "") -> list[FaceContactMode]:
+        """One relaxed face-contact vertex per usable face, named ``face_<i><tag>``."""
         from pydrake.solvers import MathematicalProgram
 
-        faces = [m for m in face_modes(self.problem) if m.face in self.region_of_face]
+        faces = [
+            replace(m, name=m.name + tag) for m in face_modes(self.problem) if m.face in self.region_of_face
+        ]
         for mode in faces:
             prog = MathematicalProgram()
             variables = mode.add_to(prog, redundant=True)
@@ -161,11 +168,13 @@ class _Builder:
             self.mg.relaxations[mode.name] = relaxation
         return faces
 
-    def add_free(self, name: str, route: tuple[int, ...]) -> str:
+    def add_free(self, name: str, route: tuple[int, ...], pose: str | None = None) -> str:
+        """A non-collision vertex through ``route``; ``pose`` = "start"/"goal" fixes the slider."""
         from pydrake.solvers import MathematicalProgram
 
+        fixed = None if pose is None else tuple(self.ports[pose][:4])
         mode = NonCollisionMode(
-            name, tuple(self.regions[k] for k in route), self.cfg.free_steps, self.half_ws, self.cfg.costs
+            name, tuple(self.regions[k] for k in route), self.cfg.free_steps, self.half_ws, self.cfg.costs, fixed
         )
         prog = MathematicalProgram()
         variables = mode.add_to(prog)
@@ -176,19 +185,20 @@ class _Builder:
     def wire_regions(self, faces: list[FaceContactMode]) -> None:
         g, rf = self.mg.graph, self.region_of_face
 
-        def copy(tag: str) -> list[str]:
-            names = [self.add_free(f"free_{tag}_r{k}", (k,)) for k in range(len(self.regions))]
+        def copy(tag: str, pose: str | None = None) -> list[str]:
+            names = [self.add_free(f"free_{tag}_r{k}", (k,), pose) for k in range(len(self.regions))]
             for k, l in self.adjacency:
                 g.add_edge(names[k], names[l])
                 g.add_edge(names[l], names[k])
             return names
 
-        start, end = copy("start"), copy("end")
+        start, end = copy("start", "start"), copy("end", "goal")
         for k in self.start_regions:
             g.add_edge(SOURCE, start[k], port_u="state")
         for k in self.goal_regions:
             g.add_edge(end[k], TARGET, port_v="state")
-            g.add_edge(start[k], TARGET, port_v="state")
+            if self.start_equals_goal:
+                g.add_edge(start[k], TARGET, port_v="state")
         for f in faces:
             g.add_edge(start[rf[f.face]], f.name)
             g.add_edge(f.name, end[rf[f.face]])
@@ -198,46 +208,59 @@ class _Builder:
                 g.add_edge(f.name, names[rf[f.face]])
                 g.add_edge(names[rf[f.face]], f.name)
 
-    def wire_routes(self, faces: list[FaceContactMode]) -> None:
-        g, rf, n = self.mg.graph, self.region_of_face, len(self.regions)
-        count = self.cfg.routes_per_pair
+    def routes(self, a: int, b: int) -> list[tuple[int, ...]]:
+        return shortest_routes(self.adjacency, len(self.regions), a, b, self.cfg.routes_per_pair)
 
-        def routes(a: int, b: int) -> list[tuple[int, ...]]:
-            return shortest_routes(self.adjacency, n, a, b, count)
-
+    def wire_ends(self, first: list[FaceContactMode], last: list[FaceContactMode]) -> None:
+        """Approach routes source → first contacts, retreats last contacts → target."""
+        g, rf, routes = self.mg.graph, self.region_of_face, self.routes
         for s in self.start_regions:
-            for f in faces:
+            for f in first:
                 for k, route in enumerate(routes(s, rf[f.face])):
-                    name = self.add_free(f"approach_{f.face}_r{s}_{k}", route)
+                    name = self.add_free(f"approach_{f.name}_r{s}_{k}", route, "start")
                     g.add_edge(SOURCE, name, port_u="state")
                     g.add_edge(name, f.name)
-            for t in self.goal_regions:
+            for t in self.goal_regions if self.start_equals_goal else ():
                 for k, route in enumerate(routes(s, t)):
-                    name = self.add_free(f"direct_r{s}_r{t}_{k}", route)
+                    name = self.add_free(f"direct_r{s}_r{t}_{k}", route, "start")
                     g.add_edge(SOURCE, name, port_u="state")
                     g.add_edge(name, TARGET, port_v="state")
         for t in self.goal_regions:
-            for f in faces:
+            for f in last:
                 for k, route in enumerate(routes(rf[f.face], t)):
-                    name = self.add_free(f"retreat_{f.face}_r{t}_{k}", route)
+                    name = self.add_free(f"retreat_{f.name}_r{t}_{k}", route, "goal")
                     g.add_edge(f.name, name)
                     g.add_edge(name, TARGET, port_v="state")
-        for fi, fj in permutations(faces, 2):
-            for k, route in enumerate(routes(rf[fi.face], rf[fj.face])):
-                name = self.add_free(f"transit_{fi.face}_{fj.face}_{k}", route)
-                g.add_edge(fi.name, name)
-                g.add_edge(name, fj.name)
+
+    def wire_transits(self, before: list[FaceContactMode], after: list[FaceContactMode]) -> None:
+        """Routes from every face in ``before`` to every other face in ``after``."""
+        g, rf = self.mg.graph, self.region_of_face
+        for fi in before:
+            for fj in after:
+                if fi.face == fj.face:
+                    continue
+                for k, route in enumerate(self.routes(rf[fi.face], rf[fj.face])):
+                    name = self.add_free(f"transit_{fi.name}_{fj.name}_{k}", route)
+                    g.add_edge(fi.name, name)
+                    g.add_edge(name, fj.name)
 
 
 def build_mode_graph(problem: PushingProblem) -> ModeGraph:
     """Build and relax every mode, then wire the graph (see module docstring)."""
     start_time = time.perf_counter()
     builder = _Builder(problem)
-    faces = builder.add_faces()
-    if problem.config.graph_layout == "regions":
-        builder.wire_regions(faces)
+    layout = problem.config.graph_layout
+    if layout == "regions":
+        builder.wire_regions(builder.add_faces())
+    elif layout == "routes":
+        faces = builder.add_faces()
+        builder.wire_ends(faces, faces)
+        builder.wire_transits(faces, faces)
     else:
-        builder.wire_routes(faces)
+        layers = [builder.add_faces(f"_c{l + 1}") for l in range(problem.config.max_contacts)]
+        builder.wire_ends(layers[0], [f for layer in layers for f in layer])
+        for before, after in zip(layers, layers[1:]):
+            builder.wire_transits(before, after)
     mg = builder.mg
     mg.build_time_s = time.perf_counter() - start_time
     log.info("graph built: %s in %.2f s", mg.size, mg.build_time_s)

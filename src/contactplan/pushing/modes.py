@@ -171,7 +171,7 @@ class FaceContactMode:
 
     @staticmethod
     def _add_redundant(prog, p, c, s, f_S, k) -> None:
-        dp = p[k + 1] - p[k]
+        dp = np.array([p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1]])
         back = _rot(c[k], s[k]).T @ dp
         for d in range(2):
             prog.AddQuadraticConstraint(back[d] - f_S[d], 0.0, 0.0, _indefinite()).evaluator().set_description("redundant")
@@ -179,7 +179,7 @@ class FaceContactMode:
         prog.AddQuadraticConstraint(norm_gap, 0.0, 0.0, _indefinite()).evaluator().set_description("redundant")
 
     def _step_cost(self, p, c, s, lam, k):
-        dp = p[k + 1] - p[k]
+        dp = [p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1]]
         dc, ds = c[k + 1] - c[k], s[k + 1] - s[k]
         total = 0
         for v in self.vertices:
@@ -218,6 +218,10 @@ class NonCollisionMode:
         intervals: pusher steps per region.
         half_workspace: bound on |p_x|, |p_y|, non-dimensional.
         costs: cost weights.
+        fixed_pose: (p_x, p_y, c, s) when the slider pose is known (the approach from
+            the start or the retreat at the goal). Fixing it matters for the
+            relaxation: a free pose could otherwise differ between the flows leaving
+            the vertex, i.e. the slider could move "for free" while it rests.
     """
 
     name: str
@@ -225,6 +229,7 @@ class NonCollisionMode:
     intervals: int
     half_workspace: float
     costs: CostConfig
+    fixed_pose: tuple[float, float, float, float] | None = None
 
     @property
     def num_knots(self) -> int:
@@ -240,10 +245,16 @@ class NonCollisionMode:
         q = prog.NewContinuousVariables(K, 2, f"{self.name}_q")
         t = prog.NewContinuousVariables(K - 2, f"{self.name}_t")
         W = self.half_workspace
-        prog.AddBoundingBoxConstraint(-W, W, p)
-        prog.AddBoundingBoxConstraint(-1.0, 1.0, np.array([c, s]))
-        # c² + s² ≤ 1 as the cone ‖(c, s)‖ ≤ 1.
-        prog.AddConstraint(LorentzConeConstraint(np.array([[0, 0], [1, 0], [0, 1.0]]), np.array([1.0, 0, 0])), [c, s])
+        if self.fixed_pose is not None:
+            pose = np.asarray(self.fixed_pose, dtype=float)
+            prog.AddLinearEqualityConstraint(np.eye(4), pose, np.array([p[0], p[1], c, s]))
+        else:
+            prog.AddBoundingBoxConstraint(-W, W, p)
+            prog.AddBoundingBoxConstraint(-1.0, 1.0, np.array([c, s]))
+            # c² + s² ≤ 1 as the cone ‖(c, s)‖ ≤ 1.
+            prog.AddConstraint(
+                LorentzConeConstraint(np.array([[0, 0], [1, 0], [0, 1.0]]), np.array([1.0, 0, 0])), [c, s]
+            )
         for l, region in enumerate(self.regions):
             for k in range(l * m, (l + 1) * m + 1):
                 prog.AddLinearConstraint(region.A, -np.inf * np.ones(len(region.b)), region.b, q[k])
@@ -257,8 +268,8 @@ class NonCollisionMode:
             )
         w = self.costs
         for k in range(K - 1):
-            d = q[k + 1] - q[k]
-            prog.AddQuadraticCost(w.w_pusher * (d[0] * d[0] + d[1] * d[1]), is_convex=True)
+            dx, dy = q[k + 1, 0] - q[k, 0], q[k + 1, 1] - q[k, 1]
+            prog.AddQuadraticCost(w.w_pusher * (dx * dx + dy * dy), is_convex=True)
         if len(t):
             prog.AddLinearCost(w.w_distance * np.ones(len(t)), 0.0, t)
         return FreeVariables(p, c, s, q, t)

@@ -18,7 +18,7 @@ from contactplan.pushing.modes import FaceContactMode
 from contactplan.pushing.problem import PushingProblem, rotation
 
 PLAN_FORMAT = "contactplan.pushing.plan/1"
-_ZERO_FORCE = 1e-7
+_ZERO_FORCE = 1e-5  # non-dimensional; the slider then moves < 1e-6 m
 
 
 @dataclass(frozen=True)

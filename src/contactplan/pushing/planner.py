@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections import Counter
 from dataclasses import asdict
 
 import numpy as np
@@ -72,37 +73,22 @@ class PushingPlanner:
         relaxed = solve_relaxation(mg.graph, SOURCE, TARGET, cfg.solver)
         t_relax = time.perf_counter() - t0 - t_build
 
-        log.info("[3/3] rounding: sampling up to %d paths", cfg.num_paths)
-        paths = sample_paths(mg.graph, SOURCE, TARGET, relaxed, cfg.num_paths, cfg.seed)
-        candidates = sorted((restrict(mg.graph, p, cfg.solver) for p in paths), key=lambda c: c.cost)
-        attempts, best = [], None
-        for candidate in candidates:
-            if not np.isfinite(candidate.cost):
-                attempts.append({"path": list(candidate.vertices), "restriction": candidate.status})
-                continue
-            polished = polish(problem, mg, candidate)
-            attempt = {
-                "path": list(candidate.vertices),
-                "restriction": candidate.status,
-                "restriction_cost": candidate.cost,
-                "nlp": f"{polished.solver}:{polished.status}",
-                "nlp_cost": polished.cost,
-            }
-            attempts.append(attempt)
-            if not polished.success or (best is not None and polished.cost >= best[1].cost):
-                continue
-            document = self._document(problem, mg, relaxed.lower_bound, polished)
-            violations = check_plan(document)
-            attempt["checker_violations"] = len(violations)
-            if violations:
-                log.warning("path %s: plan fails the checker (%s)", candidate.vertices, violations[0].message)
-                continue
-            best = (candidate, polished, document)
+        attempts: list[dict] = []
+        best = None
+        tried: set[tuple[str, ...]] = set()
+        for round_index, budget in enumerate((cfg.num_paths, 4 * cfg.num_paths)):
+            log.info("[3/3] rounding: sampling up to %d paths (round %d)", budget, round_index + 1)
+            paths = [p for p in sample_paths(mg.graph, SOURCE, TARGET, relaxed, budget, cfg.seed + round_index) if p not in tried]
+            tried.update(paths)
+            best = self._round(problem, mg, relaxed.lower_bound, paths, attempts, best)
+            if best is not None:
+                break
         t_round = time.perf_counter() - t0 - t_build - t_relax
         if best is None:
+            outcomes = Counter(a.get("nlp", f"restriction:{a['restriction']}") for a in attempts)
             raise SolverError(
-                f"no rounded path gave a valid plan ({len(paths)} paths tried: "
-                + "; ".join(f"{a.get('restriction')}/{a.get('nlp', '-')}" for a in attempts)
+                f"no rounded path gave a valid plan ({len(tried)} paths tried; outcomes "
+                + ", ".join(f"{k} ×{n}" for k, n in outcomes.most_common())
                 + ")",
                 solver=cfg.nlp_solver,
                 status="rounding_failed",
@@ -128,6 +114,31 @@ class PushingPlanner:
             [m for m in plan.modes if m.startswith("face")],
         )
         return plan
+
+    def _round(self, problem, mg, lower_bound, paths, attempts, best):
+        """Restrict, polish and check each path; return the best (candidate, polished, document)."""
+        cfg = problem.config
+        candidates = sorted((restrict(mg.graph, p, cfg.solver) for p in paths), key=lambda c: c.cost)
+        for candidate in candidates:
+            attempt = {"path": list(candidate.vertices), "restriction": candidate.status}
+            attempts.append(attempt)
+            if not np.isfinite(candidate.cost):
+                continue
+            attempt["restriction_cost"] = candidate.cost
+            if best is not None and candidate.cost >= best[1].cost:
+                continue  # the restriction bounds the polished cost from below
+            polished = polish(problem, mg, candidate)
+            attempt.update(nlp=f"{polished.solver}:{polished.status}", nlp_cost=polished.cost)
+            if not polished.success or (best is not None and polished.cost >= best[1].cost):
+                continue
+            document = self._document(problem, mg, lower_bound, polished)
+            violations = check_plan(document)
+            attempt["checker_violations"] = len(violations)
+            if violations:
+                log.warning("path %s: plan fails the checker (%s)", candidate.vertices, violations[0].message)
+                continue
+            best = (candidate, polished, document)
+        return best
 
     @staticmethod
     def _document(problem: PushingProblem, mg: ModeGraph, lower_bound: float, polished) -> dict:

@@ -93,7 +93,7 @@ def polish(problem: PushingProblem, mg: ModeGraph, candidate: PathCandidate) -> 
     for u, v in zip(path, path[1:]):
         left = ends[u] if u == SOURCE else mg.modes[u].ports(handles[u])["last"]
         right = ends[v] if v == TARGET else mg.modes[v].ports(handles[v])["first"]
-        prog.AddLinearEqualityConstraint(np.asarray(left) - np.asarray(right), np.zeros(len(left)))
+        prog.AddLinearEqualityConstraint(np.array([a - b for a, b in zip(left, right)]), np.zeros(len(left)))
 
     start = time.perf_counter()
     result, used = None, ""

@@ -1,0 +1,56 @@
+"""The GCS layer on a small graph with a known shortest path."""
+
+import numpy as np
+import pytest
+from pydrake.solvers import MathematicalProgram
+
+from contactplan.gcs import ConvexGraph, VertexProgram, restrict, solve_relaxation
+from contactplan.gcs.shortest_path import sample_paths
+from contactplan.relax import SolverChoice
+
+
+def segment(fixed_cost: float) -> VertexProgram:
+    """A 1-D move from x_in to x_out, x ∈ [−10, 10], cost (x_out − x_in)² + fixed_cost."""
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(2, "x")
+    prog.AddBoundingBoxConstraint(-10, 10, x)
+    prog.AddQuadraticCost((x[1] - x[0]) ** 2, is_convex=True)
+    prog.AddLinearCost(fixed_cost)
+    return VertexProgram(prog, {"first": np.array([x[0]]), "last": np.array([x[1]])})
+
+
+def test_known_shortest_path():
+    # source 0 -> target 3. Through A: one move of 3, cost 9 + 1 = 10.
+    # Through B1, B2: two moves of 1.5, cost 2·(2.25 + 1.5) = 7.5 (optimal).
+    g = ConvexGraph()
+    g.add_point("s", [0.0])
+    g.add_point("t", [3.0])
+    for name, c in (("A", 1.0), ("B1", 1.5), ("B2", 1.5)):
+        g.add_vertex(name, segment(c))
+    g.add_edge("s", "A", port_u="state")
+    g.add_edge("A", "t", port_v="state")
+    g.add_edge("s", "B1", port_u="state")
+    g.add_edge("B1", "B2")
+    g.add_edge("B2", "t", port_v="state")
+    relaxed = solve_relaxation(g, "s", "t", SolverChoice())
+    assert relaxed.lower_bound <= 7.5 + 1e-5
+    paths = sample_paths(g, "s", "t", relaxed, 3)
+    assert paths[0] == ("s", "B1", "B2", "t")
+    best = restrict(g, paths[0], SolverChoice())
+    assert best.cost == pytest.approx(7.5, abs=1e-5)
+    assert best.values["B1"] == pytest.approx([0.0, 1.5], abs=1e-4)
+    other = restrict(g, ("s", "A", "t"), SolverChoice())
+    assert other.cost == pytest.approx(10.0, abs=1e-5)
+
+
+def test_unreachable_target_is_reported():
+    from contactplan.errors import InfeasibleProblemError
+
+    g = ConvexGraph()
+    g.add_point("s", [0.0])
+    g.add_point("t", [30.0])  # outside every vertex set
+    g.add_vertex("A", segment(1.0))
+    g.add_edge("s", "A", port_u="state")
+    g.add_edge("A", "t", port_v="state")
+    with pytest.raises(InfeasibleProblemError, match="infeasible"):
+        solve_relaxation(g, "s", "t", SolverChoice())

@@ -1,0 +1,160 @@
+"""End-to-end pushing plans, verified by the independent checker."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from contactplan.cli import main
+from contactplan.errors import InputError, SolverError
+from contactplan.pushing.checker import check_plan, check_plan_file
+from contactplan.pushing.geometry import standard_slider
+from contactplan.pushing.plan import Plan
+from contactplan.pushing.planner import PushingPlanner
+from contactplan.pushing.problem import PushingProblem
+
+BOX_START = [-0.15, 0.05, 1.2]
+
+
+@pytest.fixture(scope="module")
+def box_plan():
+    return PushingPlanner().plan(PushingProblem(standard_slider("box"), BOX_START, [0, 0, 0]))
+
+
+def test_box_plan_passes_the_checker(box_plan):
+    assert check_plan(box_plan.document) == []
+    knots = box_plan.knots
+    assert np.allclose(knots[0]["slider"], BOX_START) and np.allclose(knots[0]["pusher"], [-0.3, 0])
+    assert np.allclose(knots[-1]["slider"][:2], 0, atol=1e-9)
+    assert math.isclose(math.remainder(knots[-1]["slider"][2], 2 * math.pi), 0, abs_tol=1e-9)
+    assert any(m.startswith("face_") for m in box_plan.modes)
+    assert any(np.linalg.norm(k["force"]) > 0 for k in knots)
+
+
+def test_bounds_are_ordered_and_the_gap_is_a_fraction(box_plan):
+    lb, restriction, cost = box_plan.lower_bound, box_plan.stats["restriction_cost"], box_plan.cost
+    assert 0 < lb <= restriction + 1e-6 <= cost + 2e-6
+    assert box_plan.gap == pytest.approx((cost - lb) / lb)
+    times = box_plan.stats["times"]
+    assert times["total"] >= times["build"] + times["relax"] + times["round"] - 1e-6
+    tight = box_plan.stats["tightness"]
+    assert set(tight["equality_violation"]) >= {"so2", "dynamics", "torque"}
+    assert all(0 <= r <= 1 for r in tight["eigenvalue_ratios"])
+
+
+def test_plan_files_round_trip_and_check(tmp_path, box_plan):
+    path = box_plan.save(tmp_path / "plan.json")
+    again = Plan.load(path)
+    assert again.cost == box_plan.cost and again.modes == box_plan.modes
+    assert check_plan_file(path) == []
+    assert main(["check", str(path)]) == 0
+    doc = json.loads(path.read_text())
+    doc["knots"][3]["slider"][0] += 0.05  # teleport the slider
+    path.write_text(json.dumps(doc))
+    assert main(["check", str(path)]) == 1
+
+
+def test_dense_relaxation_bounds_at_least_as_high():
+    from contactplan.pushing.config import PushingConfig
+    from contactplan.pushing.graph import SOURCE, TARGET, build_mode_graph
+    from contactplan.gcs.shortest_path import solve_relaxation
+    from contactplan.relax import RelaxationOptions, SolverChoice
+
+    bounds = {}
+    for sparsity in ("band", "dense"):
+        cfg = PushingConfig(relaxation=RelaxationOptions(sparsity=sparsity))
+        problem = PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=cfg)
+        mg = build_mode_graph(problem)
+        bounds[sparsity] = solve_relaxation(mg.graph, SOURCE, TARGET, SolverChoice()).lower_bound
+    assert bounds["band"] <= bounds["dense"] + 1e-5
+
+
+def test_tee_plans_and_passes_the_checker():
+    plan = PushingPlanner().plan(PushingProblem(standard_slider("tee"), [0.1, 0.1, 1.0], [0, 0, 0]))
+    assert check_plan(plan.document) == []
+    assert plan.gap >= -1e-6
+    assert plan.document["slider"]["name"] == "tee" and len(plan.document["slider"]["parts"]) == 2
+
+
+@pytest.mark.parametrize(
+    "start, pusher, message",
+    [
+        ([-0.2, 0.0, 0.0], [-0.3, 0.0], "overlaps the slider"),
+        ([0.35, 0.0, 0.0], [-0.3, 0.0], "outside the 0.6 m workspace"),
+        ([float("nan"), 0.0, 0.0], [-0.3, 0.0], "contains NaN"),
+        ([0.0, 0.0, 0.0], [-0.4, 0.0], "outside the workspace"),
+    ],
+)
+def test_bad_problems_are_rejected_before_solving(start, pusher, message):
+    with pytest.raises(InputError, match=message):
+        PushingProblem(standard_slider("box"), start, [0, 0, 0], pusher)
+
+
+def test_cli_push_writes_plan_figure_and_animation(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert main(["push", "--slider", "triangle", "--start", "-0.1,0.05,0.3", "--out", str(out)]) == 0
+    for name in ("plan.json", "plan.png", "plan.gif"):
+        assert (out / name).stat().st_size > 1000
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert summary["cost"] >= summary["lower_bound"]
+    assert check_plan_file(out / "plan.json") == []
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--slider", "hexagon", "--start", "0,0,0"], "unknown slider 'hexagon'"),
+        (["--slider", "box", "--start", "0,0"], "--start must be 3"),
+        (["--slider", "box", "--start", "nan,0,0"], "NaN"),
+        (["--slider", "box", "--start", "-0.2,0,0"], "overlaps"),
+        (["--slider", "box"], "--start X,Y,THETA is required"),
+    ],
+)
+def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message):
+    assert main(["push", *argv, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert message in err and len(err.splitlines()) == 1
+
+
+def test_cli_non_convex_vertices_file(tmp_path, capsys):
+    path = tmp_path / "l.json"
+    path.write_text(json.dumps({"vertices": [[0, 0], [0.2, 0], [0.2, 0.1], [0.1, 0.1], [0.1, 0.2], [0, 0.2]]}))
+    assert main(["push", "--vertices", str(path), "--start", "0,0,0", "--out", str(tmp_path)]) == 2
+    assert "not convex" in capsys.readouterr().err
+
+
+def test_batch_keeps_going_and_reports_failures(tmp_path):
+    from contactplan.pushing import batch
+
+    instances = {
+        "sliders": {"blob": [[0, 0], [1, 0], [0.5, 0.2], [1, 1], [0, 1]]},
+        "instances": [
+            {"slider": "blob", "start": [0, 0, 0]},
+            {"slider": "box", "start": [-0.12, 0.0, 0.0]},
+            {"slider": "nosuch", "start": [0, 0, 0]},
+        ],
+    }
+    path = tmp_path / "instances.json"
+    path.write_text(json.dumps(instances))
+    entries = batch.run_batch(path, tmp_path / "out", workers=1, media=False)
+    assert [e["success"] for e in entries] == [False, True, False]
+    assert "not convex" in entries[0]["error"] and entries[0]["status"] == "bad_input"
+    assert "unknown slider 'nosuch'" in entries[2]["error"]
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary[1]["plan"] and check_plan_file(tmp_path / "out" / summary[1]["plan"]) == []
+    assert set(summary[1]) >= {"slider", "start", "goal", "success", "lower_bound", "cost", "gap", "times", "plan", "error"}
+    assert set(summary[1]["times"]) == {"build", "relax", "round", "total"}
+
+
+def test_solver_failure_is_reported_not_raised(monkeypatch):
+    from contactplan.pushing import batch
+
+    def failing(self, problem):
+        raise SolverError("clarabel failed on the GCS relaxation with status NumericalError", "clarabel", "NumericalError")
+
+    monkeypatch.setattr(PushingPlanner, "plan", failing)
+    inst = batch.Instance(0, "box", [-0.12, 0, 0], [0, 0, 0], [-0.3, 0], [-0.3, 0])
+    entry = batch.plan_instance(inst, None, batch.PushingConfig(), None, False)
+    assert not entry["success"] and entry["status"] == "NumericalError" and "clarabel" in entry["error"]
+    assert entry["plan"] is None
