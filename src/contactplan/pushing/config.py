@@ -75,10 +75,11 @@ class PushingConfig:
         knots_face: knot points per face-contact mode (≥ 2).
         free_steps: straight pusher steps per collision-free region in non-collision
             modes (≥ 1).
-        graph_layout: ``"regions"`` (default): the talk's layout, one non-collision
-            vertex per region and per pair of faces; ``"routes"``: one vertex per route
+        graph_layout: ``"layered"`` (default, see below); ``"regions"``: the talk's
+            layout, one non-collision vertex per region and per pair of faces; ``"exits"``: one copy of the
+            regions per face, to leave it; ``"routes"``: one vertex per route
             (sequence of regions) between two contacts.
-            ``"layered"``: routes, with the k-th contact of a path in its own copy of the
+            ``"layered"``: exits, with the k-th contact of a path in its own copy of the
             face vertices (k ≤ max_contacts), so the graph is acyclic and the
             relaxation cannot circulate flow between faces.
         routes_per_pair: shortest region routes kept between two regions.
@@ -98,7 +99,7 @@ class PushingConfig:
     costs: CostConfig = field(default_factory=CostConfig)
     knots_face: int = 3
     free_steps: int = 2
-    graph_layout: str = "regions"
+    graph_layout: str = "layered"
     routes_per_pair: int = 2
     max_contacts: int = 3
     workspace_m: float = 0.6
@@ -116,9 +117,9 @@ class PushingConfig:
             value = getattr(self, name)
             if not isinstance(value, int) or value < low:
                 raise InputError(f"PushingConfig.{name} must be an integer ≥ {low}; got {value!r}.")
-        if self.graph_layout not in ("routes", "regions", "layered"):
+        if self.graph_layout not in ("routes", "regions", "exits", "layered"):
             raise InputError(
-                f"PushingConfig.graph_layout must be 'regions', 'routes' or 'layered'; got {self.graph_layout!r}."
+                f"PushingConfig.graph_layout must be one of regions, exits, routes, layered; got {self.graph_layout!r}."
             )
         if not isinstance(self.num_paths, int) or self.num_paths < 1:
             raise InputError(f"PushingConfig.num_paths must be an integer ≥ 1; got {self.num_paths!r}.")

@@ -4,10 +4,19 @@ Face-contact vertices f_i (one per face the pusher can touch) carry the SDP rela
 of their QCQP; non-collision vertices are convex programs and enter as they are. Edges
 impose continuity of the port (p, c, s, q). Two layouts of the non-collision part:
 
-``"regions"`` (the talk, default): for each unordered pair of faces {i, j} a copy n^{ij}_k of
+``"regions"`` (the talk): for each unordered pair of faces {i, j} a copy n^{ij}_k of
 every collision-free region R_k, with n_k ↔ n_l whenever R_k ∩ R_l ≠ ∅ and
 f_i ↔ n^{ij}_{r(i)}, f_j ↔ n^{ij}_{r(j)} (r(i): the region in front of face i); one
 more copy for the approach from the source and one for the retreat to the target.
+
+``"exits"``: like ``"regions"``, but one copy of the region graph per face, used to
+leave that face for any other (f_i → n^{i}_{r(i)} … n^{i}_{r(j)} → f_j): each face
+vertex has N_F + 2 edges instead of 2 N_F + 2, so half as many copies of its SDP.
+
+``"layered"`` (default): ``"exits"`` in layers; the k-th contact of a path uses the
+k-th copy of the face vertices (k ≤ max_contacts, a face may be used again in a later
+layer). The graph is acyclic, so the relaxation cannot circulate flow between faces,
+which is where most of its slack came from; see benchmarks/RESULTS.md.
 
 ``"routes"``: one vertex per *route*, a short sequence of adjacent regions,
 that carries the whole free motion between two contacts: f_i → route(r(i) … r(j)) → f_j
@@ -182,31 +191,48 @@ class _Builder:
         self.mg.modes[name] = mode
         return name
 
-    def wire_regions(self, faces: list[FaceContactMode]) -> None:
+    def region_copy(self, tag: str, pose: str | None = None) -> list[str]:
+        """One non-collision vertex per region, joined where regions overlap."""
+        g = self.mg.graph
+        names = [self.add_free(f"free_{tag}_r{k}", (k,), pose) for k in range(len(self.regions))]
+        for k, l in self.adjacency:
+            g.add_edge(names[k], names[l])
+            g.add_edge(names[l], names[k])
+        return names
+
+    def wire_region_ends(self, first: list[FaceContactMode], last: list[FaceContactMode]) -> None:
+        """Approach copy (slider at the start) and retreat copy (slider at the goal)."""
         g, rf = self.mg.graph, self.region_of_face
-
-        def copy(tag: str, pose: str | None = None) -> list[str]:
-            names = [self.add_free(f"free_{tag}_r{k}", (k,), pose) for k in range(len(self.regions))]
-            for k, l in self.adjacency:
-                g.add_edge(names[k], names[l])
-                g.add_edge(names[l], names[k])
-            return names
-
-        start, end = copy("start", "start"), copy("end", "goal")
+        start, end = self.region_copy("start", "start"), self.region_copy("end", "goal")
         for k in self.start_regions:
             g.add_edge(SOURCE, start[k], port_u="state")
         for k in self.goal_regions:
             g.add_edge(end[k], TARGET, port_v="state")
             if self.start_equals_goal:
                 g.add_edge(start[k], TARGET, port_v="state")
-        for f in faces:
+        for f in first:
             g.add_edge(start[rf[f.face]], f.name)
+        for f in last:
             g.add_edge(f.name, end[rf[f.face]])
+
+    def wire_pairs(self, faces: list[FaceContactMode]) -> None:
+        """The talk's transitions: a region copy per pair of faces, both ways."""
+        g, rf = self.mg.graph, self.region_of_face
         for fi, fj in combinations(faces, 2):
-            names = copy(f"{fi.face}_{fj.face}")
+            names = self.region_copy(f"{fi.face}_{fj.face}")
             for f in (fi, fj):
                 g.add_edge(f.name, names[rf[f.face]])
                 g.add_edge(names[rf[f.face]], f.name)
+
+    def wire_exits(self, before: list[FaceContactMode], after: list[FaceContactMode]) -> None:
+        """A region copy per face of ``before`` leading to every other face of ``after``."""
+        g, rf = self.mg.graph, self.region_of_face
+        for fi in before:
+            names = self.region_copy(f"exit_{fi.name}")
+            g.add_edge(fi.name, names[rf[fi.face]])
+            for fj in after:
+                if fj.face != fi.face:
+                    g.add_edge(names[rf[fj.face]], fj.name)
 
     def routes(self, a: int, b: int) -> list[tuple[int, ...]]:
         return shortest_routes(self.adjacency, len(self.regions), a, b, self.cfg.routes_per_pair)
@@ -250,17 +276,22 @@ def build_mode_graph(problem: PushingProblem) -> ModeGraph:
     start_time = time.perf_counter()
     builder = _Builder(problem)
     layout = problem.config.graph_layout
-    if layout == "regions":
-        builder.wire_regions(builder.add_faces())
-    elif layout == "routes":
-        faces = builder.add_faces()
-        builder.wire_ends(faces, faces)
-        builder.wire_transits(faces, faces)
-    else:
+    if layout == "layered":
         layers = [builder.add_faces(f"_c{l + 1}") for l in range(problem.config.max_contacts)]
-        builder.wire_ends(layers[0], [f for layer in layers for f in layer])
+        builder.wire_region_ends(layers[0], [f for layer in layers for f in layer])
         for before, after in zip(layers, layers[1:]):
-            builder.wire_transits(before, after)
+            builder.wire_exits(before, after)
+    else:
+        faces = builder.add_faces()
+        if layout == "routes":
+            builder.wire_ends(faces, faces)
+            builder.wire_transits(faces, faces)
+        else:
+            builder.wire_region_ends(faces, faces)
+            if layout == "exits":
+                builder.wire_exits(faces, faces)
+            else:
+                builder.wire_pairs(faces)
     mg = builder.mg
     mg.build_time_s = time.perf_counter() - start_time
     log.info("graph built: %s in %.2f s", mg.size, mg.build_time_s)

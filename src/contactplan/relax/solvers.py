@@ -31,7 +31,7 @@ class SolverChoice:
     """
 
     name: ConicSolverName = "clarabel"
-    tolerance: float = 1e-7
+    tolerance: float = 1e-6
     extra_options: tuple[tuple[str, float | int | str], ...] = ()
 
     def __post_init__(self) -> None:
