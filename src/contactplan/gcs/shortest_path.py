@@ -75,18 +75,48 @@ def _options(choice: SolverChoice, max_paths: int = 0, seed: int = 0):
     return options
 
 
+def _solver_status(result) -> str:
+    """The solver's own status word, when its details expose one (e.g. Clarabel)."""
+    try:
+        return f" ({result.get_solver_details().status})"
+    except (AttributeError, RuntimeError, TypeError):
+        return ""
+
+
+# Clarabel occasionally stops with NumericalError on these problems; each of these
+# settings (measured on the failing instances) lets it through. They are tried in order.
+_CLARABEL_RETRIES = (
+    ("more static regularization", {"static_regularization_constant": 1e-7}, True),
+    ("no equilibration", {"equilibrate_enable": 0}, True),
+    ("no GCS preprocessing", {}, False),
+)
+
+
 def solve_relaxation(graph: ConvexGraph, source: str, target: str, choice: SolverChoice) -> RelaxedSolution:
     """Solve the GCS convex relaxation from ``source`` to ``target``.
+
+    A numerical failure of Clarabel is retried with the settings of ``_CLARABEL_RETRIES``.
 
     Raises:
         InfeasibleProblemError: no path is feasible even in the relaxation (e.g. the
             goal cannot be reached).
-        SolverError: the conic solver failed numerically.
+        SolverError: the conic solver failed numerically on every retry.
     """
+    from pydrake.solvers import ClarabelSolver
+
     start = time.perf_counter()
-    result = graph.gcs.SolveShortestPath(graph.vertices[source], graph.vertices[target], _options(choice))
+    retries = [("default settings", {}, True)] + (list(_CLARABEL_RETRIES) if choice.name == "clarabel" else [])
+    for label, settings, preprocessing in retries:
+        options = _options(choice)
+        options.preprocessing = preprocessing
+        for key, value in settings.items():
+            options.solver_options.SetOption(ClarabelSolver.id(), key, value)
+        result = graph.gcs.SolveShortestPath(graph.vertices[source], graph.vertices[target], options)
+        status = status_name(result)
+        if result.is_success() or status in ("InfeasibleConstraints", "InfeasibleOrUnbounded"):
+            break
+        log.warning("%s failed on the GCS relaxation with %s (%s%s)", choice.name, label, status, _solver_status(result))
     elapsed = time.perf_counter() - start
-    status = status_name(result)
     if not result.is_success():
         if status in ("InfeasibleConstraints", "InfeasibleOrUnbounded"):
             raise InfeasibleProblemError(
@@ -94,7 +124,10 @@ def solve_relaxation(graph: ConvexGraph, source: str, target: str, choice: Solve
                 status=status,
             )
         raise SolverError(
-            f"{choice.name} failed on the GCS relaxation with status {status}", solver=choice.name, status=status
+            f"{choice.name} failed on the GCS relaxation with status {status}{_solver_status(result)} "
+            f"after {len(retries)} attempts",
+            solver=choice.name,
+            status=status,
         )
     flows = {key: float(result.GetSolution(edge.phi())) for key, edge in graph.edges.items()}
     log.info("GCS relaxation: lower bound %.5g in %.2f s (%s)", result.get_optimal_cost(), elapsed, choice.name)

@@ -99,7 +99,7 @@ class BaselineOptions:
             SNOPT is the fallback).
         fallback: whether to try the other solver when the first one fails.
         major_iterations: SNOPT major iteration limit / IPOPT iteration limit.
-        time_limit_s: IPOPT wall-clock limit (SNOPT 7.6 in Drake has none).
+        time_limit_s: IPOPT wall-clock limit (s); SNOPT is bounded by its iteration limits only.
         feasibility_tolerance: SNOPT major feasibility tolerance / IPOPT constraint
             violation tolerance (non-dimensional).
     """

@@ -21,7 +21,7 @@ the world frame W, R_k = R(θ_k), pusher centre c_k in W, force F_k in W applied
   face i in W; both residuals are relative to ‖F_k‖.
 * ``dynamics``: w_k = (R_kᵀ(p_{k+1} − p_k)/ρ, sin(θ_{k+1} − θ_k)), ρ = τ_max/f_max, is a
   non-negative multiple of g_k = (R_kᵀF_k/f_max, τ_k/τ_max), τ_k = p_c × R_kᵀF_k, p_c the
-  point of the slider outline closest to c_k^S: with κ = max(0, w·g/g·g),
+  point of the contact face closest to c_k^S: with κ = max(0, w·g/g·g),
   ‖w − κg‖ ≤ tol · max(‖w‖, 1e-3).
 * ``limit_surface``: F_k ≠ 0 ⇒ |‖g_k‖ − 1| ≤ tol.
 * ``unforced_motion``: F_k = 0 ⇒ ‖p_{k+1} − p_k‖ and |θ_{k+1} − θ_k| within tolerance.
@@ -320,9 +320,16 @@ def _union_distance(point: np.ndarray, parts: tuple[np.ndarray, ...]) -> float:
     return min(_convex_signed_distance(point, part) for part in parts)
 
 
-def _contact_point(point: np.ndarray, outline: np.ndarray) -> np.ndarray:
-    """Point of the slider outline closest to ``point``."""
-    closest = _closest_on_segments(point, outline, np.roll(outline, -1, axis=0))
+def _contact_point(point: np.ndarray, outline: np.ndarray, face: int | None) -> np.ndarray:
+    """Point of face ``face`` (or, without a face, of the whole outline) closest to ``point``.
+
+    The face matters next to a concave corner, where a disk touching one face can be
+    exactly as far from the neighbouring face.
+    """
+    ends = np.roll(outline, -1, axis=0)
+    if face is not None:
+        return _closest_on_segments(point, outline[face : face + 1], ends[face : face + 1])[0]
+    closest = _closest_on_segments(point, outline, ends)
     return closest[np.argmin(np.linalg.norm(closest - point, axis=1))]
 
 
@@ -446,7 +453,7 @@ def _quasi_static(plan: _Plan, tol: CheckTolerances, k: int) -> list[Violation]:
     step = rotation.T @ (plan.poses[k + 1, :2] - plan.poses[k, :2])
     twist = np.append(step / rho, math.sin(plan.poses[k + 1, 2] - plan.poses[k, 2]))
     force = rotation.T @ plan.forces[k]
-    torque = float(_cross(_contact_point(plan.pusher_in_slider(k), plan.outline), force))
+    torque = float(_cross(_contact_point(plan.pusher_in_slider(k), plan.outline, plan.faces[k]), force))
     normal = np.append(force / plan.f_max, torque / plan.tau_max)
     violations = []
     off_surface = abs(float(np.linalg.norm(normal)) - 1.0)

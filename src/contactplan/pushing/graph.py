@@ -161,12 +161,19 @@ class _Builder:
                 "of the slider at its goal pose (too close to a corner?)."
             )
 
-    def add_faces(self, tag: str = "") -> list[FaceContactMode]:
-        """One relaxed face-contact vertex per usable face, named ``face_<i><tag>``."""
+    def add_faces(self, tag: str = "", first: bool = False, last: bool = False) -> list[FaceContactMode]:
+        """One relaxed face-contact vertex per usable face, named ``face_<i><tag>``.
+
+        ``first``/``last`` fix the slider pose at the first/last knot to the start/goal.
+        """
         from pydrake.solvers import MathematicalProgram
 
+        first_pose = tuple(self.ports["start"][:4]) if first else None
+        last_pose = tuple(self.ports["goal"][:4]) if last else None
         faces = [
-            replace(m, name=m.name + tag) for m in face_modes(self.problem) if m.face in self.region_of_face
+            replace(m, name=m.name + tag, first_pose=first_pose, last_pose=last_pose)
+            for m in face_modes(self.problem)
+            if m.face in self.region_of_face
         ]
         for mode in faces:
             prog = MathematicalProgram()
@@ -277,10 +284,15 @@ def build_mode_graph(problem: PushingProblem) -> ModeGraph:
     builder = _Builder(problem)
     layout = problem.config.graph_layout
     if layout == "layered":
-        layers = [builder.add_faces(f"_c{l + 1}") for l in range(problem.config.max_contacts)]
-        builder.wire_region_ends(layers[0], [f for layer in layers for f in layer])
-        for before, after in zip(layers, layers[1:]):
-            builder.wire_exits(before, after)
+        # The k-th contact is either followed by another one ("going", k < K) or is the
+        # last one ("final": it ends at the goal pose); the first starts at the start pose.
+        count = problem.config.max_contacts
+        going = [builder.add_faces(f"_c{k + 1}", first=k == 0) for k in range(count - 1)]
+        final = [builder.add_faces(f"_c{k + 1}_last", first=k == 0, last=True) for k in range(count)]
+        entering = [(going[k] if k < count - 1 else []) + final[k] for k in range(count)]
+        builder.wire_region_ends(entering[0], [f for layer in final for f in layer])
+        for k in range(count - 1):
+            builder.wire_exits(going[k], entering[k + 1])
     else:
         faces = builder.add_faces()
         if layout == "routes":

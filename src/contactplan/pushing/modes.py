@@ -28,6 +28,7 @@ convex; it enters the graph without relaxation.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -45,6 +46,45 @@ def _indefinite():
     return QuadraticConstraint.HessianType.kIndefinite
 
 
+def _constrain(prog, expr, lb: float, ub: float, description: str) -> None:
+    """lb ≤ expr ≤ ub, added as linear or quadratic according to its degree.
+
+    Constant expressions (all variables fixed) are dropped: they hold by construction.
+    """
+    from pydrake.symbolic import Expression, Polynomial
+
+    e = expr if isinstance(expr, Expression) else Expression(expr)
+    degree = Polynomial(e).TotalDegree()
+    if degree == 0:
+        return
+    if degree == 1:
+        binding = prog.AddLinearConstraint(e, lb, ub) if lb != ub else prog.AddLinearEqualityConstraint(e, lb)
+    else:
+        binding = prog.AddQuadraticConstraint(e, lb, ub, _indefinite())
+    binding.evaluator().set_description(description)
+
+
+def _symbolic(method):
+    """Run ``method`` with numpy's floating-point checks off.
+
+    Arithmetic on object arrays of pydrake expressions trips numpy's "invalid value"
+    check on flags raised inside Drake; nothing numeric is computed there.
+    """
+
+    @functools.wraps(method)
+    def wrapper(*args, **kwargs):
+        with np.errstate(invalid="ignore"):
+            return method(*args, **kwargs)
+
+    return wrapper
+
+
+def _is_variable(x) -> bool:
+    from pydrake.symbolic import Variable
+
+    return isinstance(x, Variable)
+
+
 def _rot(c, s) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
@@ -58,7 +98,9 @@ class FaceVariables:
     a: object
 
     def flat(self) -> np.ndarray:
-        return np.concatenate([self.p.ravel(), self.c, self.s, self.lam.ravel(), [self.a]])
+        """The decision variables (fixed knots hold numbers and are skipped)."""
+        every = np.concatenate([self.p.ravel(), self.c, self.s, self.lam.ravel(), [self.a]])
+        return np.array([v for v in every if _is_variable(v)], dtype=object)
 
 
 @dataclass
@@ -91,6 +133,11 @@ class FaceContactMode:
         max_force: bound on λ_n (largest translation per step), non-dimensional.
         max_rotation: largest rotation per step (rad).
         costs: cost weights.
+        first_pose, last_pose: (p_x, p_y, c, s) when the slider pose at the first or
+            last knot is known (the first contact starts at the start pose, the last
+            ends at the goal). As linear equalities they are multiplied with every
+            variable in the relaxation, and they keep flows that split at the vertex
+            from starting or ending the push at different poses.
     """
 
     name: str
@@ -107,6 +154,8 @@ class FaceContactMode:
     max_force: float
     max_rotation: float
     costs: CostConfig
+    first_pose: tuple[float, float, float, float] | None = None
+    last_pose: tuple[float, float, float, float] | None = None
 
     @property
     def tangent(self) -> np.ndarray:
@@ -125,27 +174,44 @@ class FaceContactMode:
         """λ in S from its (normal, friction) components."""
         return -lam[0] * self.normal + lam[1] * self.tangent
 
+    def _knot_pose(self, k: int):
+        """The fixed (p_x, p_y, c, s) of knot k, or None if it is a decision variable."""
+        if k == 0 and self.first_pose is not None:
+            return self.first_pose
+        if k == self.num_knots - 1 and self.last_pose is not None:
+            return self.last_pose
+        return None
+
+    @_symbolic
     def add_to(self, prog, redundant: bool = False) -> FaceVariables:
         """Add this mode's variables, constraints and costs to ``prog``.
 
         With ``redundant``, also add constraints implied by the others on SO(2) that
         tighten the relaxation: R_kᵀ (p_{k+1} − p_k) = λ_k and ‖p_{k+1} − p_k‖² = ‖λ_k‖².
+        A knot with a known pose enters as constants, so every constraint touching it
+        drops a degree: the relaxation then multiplies the (now linear) dynamics,
+        torque and rotation-limit constraints of that step with all the others.
         """
         K = self.num_knots
-        p = prog.NewContinuousVariables(K, 2, f"{self.name}_p")
-        c = prog.NewContinuousVariables(K, f"{self.name}_c")
-        s = prog.NewContinuousVariables(K, f"{self.name}_s")
+        p = np.empty((K, 2), dtype=object)
+        c = np.empty(K, dtype=object)
+        s = np.empty(K, dtype=object)
+        for k in range(K):
+            pose = self._knot_pose(k)
+            if pose is None:
+                p[k] = prog.NewContinuousVariables(2, f"{self.name}_p{k}")
+                c[k], s[k] = prog.NewContinuousVariables(2, f"{self.name}_cs{k}")
+                prog.AddBoundingBoxConstraint(-self.half_workspace, self.half_workspace, p[k])
+                prog.AddBoundingBoxConstraint(-1.0, 1.0, np.array([c[k], s[k]]))
+                _constrain(prog, c[k] ** 2 + s[k] ** 2, 1.0, 1.0, "so2")
+            else:
+                p[k] = pose[:2]
+                c[k], s[k] = pose[2], pose[3]
         lam = prog.NewContinuousVariables(K - 1, 2, f"{self.name}_lam")
         a = prog.NewContinuousVariables(1, f"{self.name}_a")[0]
-        W = self.half_workspace
-        prog.AddBoundingBoxConstraint(-W, W, p.ravel())
-        prog.AddBoundingBoxConstraint(-1.0, 1.0, c)
-        prog.AddBoundingBoxConstraint(-1.0, 1.0, s)
         prog.AddBoundingBoxConstraint(self.contact_range[0], self.contact_range[1], a)
         prog.AddBoundingBoxConstraint(0.0, self.max_force, lam[:, 0])
         prog.AddBoundingBoxConstraint(-self.mu * self.max_force, self.mu * self.max_force, lam[:, 1])
-        for k in range(K):
-            prog.AddQuadraticConstraint(c[k] ** 2 + s[k] ** 2, 1.0, 1.0, _indefinite()).evaluator().set_description("so2")
         r = self.contact_point(a)
         for k in range(K - 1):
             prog.AddLinearConstraint(lam[k, 1] <= self.mu * lam[k, 0])
@@ -153,18 +219,12 @@ class FaceContactMode:
             f_S = self.force_in_slider_frame(lam[k])
             step = _rot(c[k], s[k]) @ f_S
             for d in range(2):
-                prog.AddQuadraticConstraint(p[k + 1, d] - p[k, d] - step[d], 0.0, 0.0, _indefinite()).evaluator().set_description(
-                    "dynamics"
-                )
+                _constrain(prog, p[k + 1, d] - p[k, d] - step[d], 0.0, 0.0, "dynamics")
             torque = r[0] * f_S[1] - r[1] * f_S[0]
-            sin_step = c[k] * s[k + 1] - s[k] * c[k + 1]
-            prog.AddQuadraticConstraint(sin_step - torque, 0.0, 0.0, _indefinite()).evaluator().set_description("torque")
+            _constrain(prog, c[k] * s[k + 1] - s[k] * c[k + 1] - torque, 0.0, 0.0, "torque")
             if redundant:
                 self._add_redundant(prog, p, c, s, f_S, k)
-            cos_step = c[k] * c[k + 1] + s[k] * s[k + 1]
-            prog.AddQuadraticConstraint(cos_step, math.cos(self.max_rotation), np.inf, _indefinite()).evaluator().set_description(
-                "rotation"
-            )
+            _constrain(prog, c[k] * c[k + 1] + s[k] * s[k + 1], math.cos(self.max_rotation), np.inf, "rotation")
             prog.AddQuadraticCost(self._step_cost(p, c, s, lam, k), is_convex=True)
         prog.AddLinearCost(self.costs.contact_cost)
         return FaceVariables(p, c, s, lam, a)
@@ -174,9 +234,9 @@ class FaceContactMode:
         dp = np.array([p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1]])
         back = _rot(c[k], s[k]).T @ dp
         for d in range(2):
-            prog.AddQuadraticConstraint(back[d] - f_S[d], 0.0, 0.0, _indefinite()).evaluator().set_description("redundant")
+            _constrain(prog, back[d] - f_S[d], 0.0, 0.0, "redundant")
         norm_gap = dp[0] * dp[0] + dp[1] * dp[1] - f_S[0] * f_S[0] - f_S[1] * f_S[1]
-        prog.AddQuadraticConstraint(norm_gap, 0.0, 0.0, _indefinite()).evaluator().set_description("redundant")
+        _constrain(prog, norm_gap, 0.0, 0.0, "redundant")
 
     def _step_cost(self, p, c, s, lam, k):
         dp = [p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1]]
@@ -192,10 +252,15 @@ class FaceContactMode:
     def groups(self, v: FaceVariables) -> list[list]:
         """Band sparsity: the variables of each consecutive knot pair, plus a."""
         return [
-            [*v.p[k], v.c[k], v.s[k], *v.lam[k], *v.p[k + 1], v.c[k + 1], v.s[k + 1], v.a]
+            [
+                x
+                for x in (*v.p[k], v.c[k], v.s[k], *v.lam[k], *v.p[k + 1], v.c[k + 1], v.s[k + 1], v.a)
+                if _is_variable(x)
+            ]
             for k in range(self.num_knots - 1)
         ]
 
+    @_symbolic
     def ports(self, v: FaceVariables) -> dict[str, np.ndarray]:
         q = self.pusher_position(v.a)
         return {
@@ -235,6 +300,7 @@ class NonCollisionMode:
     def num_knots(self) -> int:
         return len(self.regions) * self.intervals + 1
 
+    @_symbolic
     def add_to(self, prog) -> FreeVariables:
         """Add this mode's variables, convex constraints and costs to ``prog``."""
         from pydrake.solvers import LorentzConeConstraint, RotatedLorentzConeConstraint

@@ -46,16 +46,18 @@ class PolishedPath:
     solve_time_s: float
 
 
+def _evaluate(get, values) -> np.ndarray:
+    """Values of an array of decision variables and numbers (fixed knots)."""
+    from pydrake.symbolic import Variable
+
+    array = np.asarray(values, dtype=object)
+    flat = [float(get(v)) if isinstance(v, Variable) else float(v) for v in array.ravel()]
+    return np.array(flat).reshape(array.shape)
+
+
 def _named_values(mode, variables, get) -> dict[str, np.ndarray]:
-    if isinstance(mode, FaceContactMode):
-        return {
-            "p": get(variables.p),
-            "c": get(variables.c),
-            "s": get(variables.s),
-            "lam": get(variables.lam),
-            "a": np.array([get(variables.a)]),
-        }
-    return {"p": get(variables.p), "c": np.array([get(variables.c)]), "s": np.array([get(variables.s)]), "q": get(variables.q)}
+    names = ("p", "c", "s", "lam", "a") if isinstance(mode, FaceContactMode) else ("p", "c", "s", "q")
+    return {name: _evaluate(get, np.atleast_1d(getattr(variables, name))) for name in names}
 
 
 def _solvers(preferred: str):
