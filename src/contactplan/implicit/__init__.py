@@ -1,0 +1,80 @@
+"""Contact-rich planning without mode enumeration (seed 001).
+
+Every contact's mode (non-contact, sticking, sliding left/right) is written implicitly as
+linear complementarity constraints, encoded as linear inequalities and quadratic
+equalities; the whole trajectory is one QCQP, relaxed to one SDP by the shared layer
+:mod:`contactplan.relax`, whose solution gives a lower bound and a point to round from.
+
+Modules, one job each:
+
+* :mod:`~contactplan.implicit.system` -- bodies, fingers, contact pairs, costs, tasks
+  (dataclasses with validation, JSON round trip);
+* :mod:`~contactplan.implicit.complementarity` -- contact → linear inequalities +
+  quadratic equalities;
+* :mod:`~contactplan.implicit.transcription` -- the whole-trajectory QCQP, variables
+  grouped per knot for band sparsity;
+* :mod:`~contactplan.implicit.tasks` -- push, flipup, flipup-in-place, two-finger, push-1d;
+* :mod:`~contactplan.implicit.planner` -- relax, solve, round; :class:`ImplicitResult`;
+* :mod:`~contactplan.implicit.plan_io` / :mod:`~contactplan.implicit.checker` -- plan
+  files and their independent checker;
+* :mod:`~contactplan.implicit.cli` -- the ``contactplan implicit`` subcommand.
+
+Example::
+
+    from contactplan.implicit import PlannerOptions, make_task, plan
+    result = plan(make_task("push-1d"))
+    result.lower_bound, result.cost, result.gap, result.tightness.rank_one
+"""
+
+from contactplan.implicit.checker import Violation, check_plan, check_plan_file
+from contactplan.implicit.plan_io import plan_to_dict, read_plan, write_plan
+from contactplan.implicit.planner import (
+    ImplicitResult,
+    PlannerOptions,
+    RelaxedSolution,
+    Tightness,
+    plan,
+    round_solution,
+    solve_relaxation,
+)
+from contactplan.implicit.system import (
+    BodyTarget,
+    Box,
+    Costs,
+    Finger,
+    FingerContact,
+    FingerTarget,
+    TableContact,
+    Task,
+    task_from_dict,
+    task_to_dict,
+)
+from contactplan.implicit.tasks import TASKS, make_task
+
+__all__ = [
+    "TASKS",
+    "BodyTarget",
+    "Box",
+    "Costs",
+    "Finger",
+    "FingerContact",
+    "FingerTarget",
+    "ImplicitResult",
+    "PlannerOptions",
+    "RelaxedSolution",
+    "TableContact",
+    "Task",
+    "Tightness",
+    "Violation",
+    "check_plan",
+    "check_plan_file",
+    "make_task",
+    "plan",
+    "plan_to_dict",
+    "read_plan",
+    "round_solution",
+    "solve_relaxation",
+    "task_from_dict",
+    "task_to_dict",
+    "write_plan",
+]

@@ -1,0 +1,117 @@
+"""The ``contactplan implicit`` subcommand.
+
+    contactplan implicit --task push|flipup|flipup-in-place|two-finger|push-1d
+                         [--config TASK.json] [--horizon N] [--relaxation shor|eq|rlt]
+                         [--dense] [--rounding nlp|pattern] [--no-media] --out DIR
+
+writes ``DIR/plan.json`` (checked by the independent checker before it is written),
+``DIR/plan.png`` (forces and contact-mode schedule), ``DIR/plan.gif`` and, with ffmpeg,
+``DIR/plan.mp4``, and prints a one-line JSON summary. Exit codes: 0 success, 1 planning
+failed (solver failure, or a rounded plan rejected by the checker), 2 bad input or an
+infeasible task (one line on stderr, no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from contactplan.errors import InfeasibleProblemError, InputError, SolverError
+
+log = logging.getLogger(__name__)
+
+TASK_CHOICES = ("push", "flipup", "flipup-in-place", "two-finger", "push-1d")
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``implicit`` subcommand on an argparse ``subparsers`` object."""
+    parser = subparsers.add_parser(
+        "implicit",
+        help="mode-free planning: complementarity contact in one QCQP, one SDP relaxation",
+        description="Plan a box/finger task with contact modes written as complementarity constraints.",
+    )
+    what = parser.add_mutually_exclusive_group(required=True)
+    what.add_argument("--task", choices=TASK_CHOICES, help="a shipped task")
+    what.add_argument("--config", type=Path, help="a task description in JSON (see contactplan.implicit.system)")
+    parser.add_argument("--horizon", type=int, default=None, help="number of knot points N (default: the task's)")
+    parser.add_argument("--relaxation", choices=("shor", "eq", "rlt"), default="rlt",
+                        help="shor, + equality products (eq), + RLT products (rlt, default)")
+    parser.add_argument("--dense", action="store_true", help="one dense PSD block instead of band sparsity")
+    parser.add_argument("--rounding", choices=("nlp", "pattern"), default="nlp",
+                        help="local NLP from the relaxation (default) or fixed complementarity pattern")
+    parser.add_argument("--no-media", action="store_true", help="skip the PNG and the animation")
+    parser.add_argument("--out", type=Path, required=True, help="output directory")
+    return parser
+
+
+def _load_task(args):
+    from contactplan.implicit.system import task_from_dict
+    from contactplan.implicit.tasks import make_task
+
+    if args.task is not None:
+        return make_task(args.task, args.horizon)
+    try:
+        data = json.loads(args.config.read_text())
+    except OSError as exc:
+        raise InputError(f"cannot read task file {str(args.config)!r}: {exc.strerror}.") from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"task file {str(args.config)!r} is not valid JSON: {exc.msg} at line {exc.lineno}.") from None
+    task = task_from_dict(data)
+    return task if args.horizon is None else task.with_horizon(args.horizon)
+
+
+def _plan(args) -> int:
+    from contactplan.implicit.checker import check_plan
+    from contactplan.implicit.plan_io import plan_to_dict, write_plan
+    from contactplan.implicit.planner import PlannerOptions, plan
+    from contactplan.relax import RelaxationOptions
+
+    if args.horizon is not None and args.horizon < 2:
+        raise InputError(f"--horizon must be an integer ≥ 2; got {args.horizon}.")
+    task = _load_task(args)
+    options = PlannerOptions(
+        relaxation=RelaxationOptions(variant=args.relaxation, sparsity="dense" if args.dense else "band"),
+        rounding=args.rounding,
+    )
+    result = plan(task, options)
+    document = plan_to_dict(result)
+    violations = check_plan(document)
+    if violations:
+        worst = max(violations, key=lambda v: v.value)
+        raise SolverError(
+            f"the rounded plan fails {len(violations)} check(s), worst [{worst.check}] at step {worst.step}: "
+            f"{worst.message}; nothing was written"
+        )
+    path = write_plan(document, args.out / "plan.json")
+    log.info("wrote %s", path)
+    if not args.no_media:
+        from contactplan.viz.implicit import write_media
+
+        for kind, media in write_media(document, args.out).items():
+            log.info("wrote %s (%s)", media, kind)
+    summary = {
+        "plan": str(path), "task": task.name, "lower_bound": result.lower_bound, "cost": result.cost,
+        "gap": result.gap, "max_eigenvalue_ratio": result.tightness.max_eigenvalue_ratio,
+        "violations": dict(result.tightness.violations), "times": dict(result.times),
+    }
+    sys.stdout.write(json.dumps(summary) + "\n")
+    return 0
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the ``implicit`` subcommand; returns the exit code (see the module docstring)."""
+    try:
+        return _plan(args)
+    except InputError as exc:
+        sys.stderr.write(f"contactplan implicit: error: {exc}\n")
+        return 2
+    except InfeasibleProblemError as exc:
+        sys.stderr.write(f"contactplan implicit: infeasible: {exc}; the task has no plan "
+                         "(check targets, horizon and step limits)\n")
+        return 2
+    except SolverError as exc:
+        sys.stderr.write(f"contactplan implicit: planning failed: {exc}\n")
+        return 1
