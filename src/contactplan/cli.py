@@ -56,7 +56,7 @@ def _add_push(sub) -> None:
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--solver", default="clarabel", choices=["clarabel", "scs", "csdp", "mosek"])
     p.add_argument("--paths", type=int, default=None, help="candidate paths to round (default 5)")
-    p.add_argument("--layout", choices=["regions", "routes"], default=None, help="non-collision graph layout")
+    p.add_argument("--layout", choices=["layered", "exits", "regions"], default=None, help="non-collision graph layout")
     p.add_argument("--dense", action="store_true", help="dense (one block per mode) instead of band-sparse SDP")
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the animation")
     p.add_argument("--workers", type=int, default=1, help="batch: parallel worker processes")

@@ -75,14 +75,12 @@ class PushingConfig:
         knots_face: knot points per face-contact mode (≥ 2).
         free_steps: straight pusher steps per collision-free region in non-collision
             modes (≥ 1).
-        graph_layout: ``"layered"`` (default, see below); ``"regions"``: the talk's
-            layout, one non-collision vertex per region and per pair of faces; ``"exits"``: one copy of the
-            regions per face, to leave it; ``"routes"``: one vertex per route
-            (sequence of regions) between two contacts.
-            ``"layered"``: exits, with the k-th contact of a path in its own copy of the
-            face vertices (k ≤ max_contacts), so the graph is acyclic and the
-            relaxation cannot circulate flow between faces.
-        routes_per_pair: shortest region routes kept between two regions.
+        graph_layout: ``"regions"``: the talk's layout, one non-collision vertex per
+            region and per pair of faces; ``"exits"``: one copy of the regions per
+            face, to leave it; ``"layered"`` (default): exits, with the k-th contact of
+            a path in its own copy of the face vertices (k ≤ max_contacts), so the
+            graph is acyclic and the relaxation cannot circulate flow between faces.
+            See :mod:`contactplan.pushing.graph`.
         max_contacts: face contacts a path may make (``"layered"``).
         workspace_m: side length of the square workspace centred at the origin (m).
         max_step_rotation_rad: largest slider rotation between two knots (rad, < π/2).
@@ -100,7 +98,6 @@ class PushingConfig:
     knots_face: int = 3
     free_steps: int = 2
     graph_layout: str = "layered"
-    routes_per_pair: int = 2
     max_contacts: int = 3
     workspace_m: float = 0.6
     max_step_rotation_rad: float = math.pi / 3
@@ -113,13 +110,13 @@ class PushingConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name, low in (("knots_face", 2), ("free_steps", 1), ("routes_per_pair", 1), ("max_contacts", 1)):
+        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1)):
             value = getattr(self, name)
             if not isinstance(value, int) or value < low:
                 raise InputError(f"PushingConfig.{name} must be an integer ≥ {low}; got {value!r}.")
-        if self.graph_layout not in ("routes", "regions", "exits", "layered"):
+        if self.graph_layout not in ("regions", "exits", "layered"):
             raise InputError(
-                f"PushingConfig.graph_layout must be one of regions, exits, routes, layered; got {self.graph_layout!r}."
+                f"PushingConfig.graph_layout must be one of regions, exits, layered; got {self.graph_layout!r}."
             )
         if not isinstance(self.num_paths, int) or self.num_paths < 1:
             raise InputError(f"PushingConfig.num_paths must be an integer ≥ 1; got {self.num_paths!r}.")

@@ -17,13 +17,6 @@ vertex has N_F + 2 edges instead of 2 N_F + 2, so half as many copies of its SDP
 k-th copy of the face vertices (k ≤ max_contacts, a face may be used again in a later
 layer). The graph is acyclic, so the relaxation cannot circulate flow between faces,
 which is where most of its slack came from; see benchmarks/RESULTS.md.
-
-``"routes"``: one vertex per *route*, a short sequence of adjacent regions,
-that carries the whole free motion between two contacts: f_i → route(r(i) … r(j)) → f_j
-for every ordered pair of faces, source → route → f_i, f_i → route → target and
-source → route → target. Same paths, fewer places where the relaxation can split flow
-(and so move the slider for free while it should rest): a higher lower bound, at the
-price of a larger face-vertex degree; see benchmarks/RESULTS.md.
 """
 
 from __future__ import annotations
@@ -110,26 +103,6 @@ def face_modes(problem: PushingProblem) -> list[FaceContactMode]:
     return modes
 
 
-def shortest_routes(adjacency: list[tuple[int, int]], n: int, a: int, b: int, count: int) -> list[tuple[int, ...]]:
-    """The ``count`` simple region paths from a to b with the fewest regions."""
-    neighbours: dict[int, list[int]] = {k: [] for k in range(n)}
-    for k, l in adjacency:
-        neighbours[k].append(l)
-        neighbours[l].append(k)
-    found: list[tuple[int, ...]] = []
-
-    def extend(path: tuple[int, ...]) -> None:
-        if path[-1] == b:
-            found.append(path)
-            return
-        for nxt in neighbours[path[-1]]:
-            if nxt not in path:
-                extend(path + (nxt,))
-
-    extend((a,))
-    return sorted(found, key=lambda p: (len(p), p))[:count]
-
-
 class _Builder:
     """Adds modes to a :class:`ModeGraph` and wires it."""
 
@@ -184,14 +157,12 @@ class _Builder:
             self.mg.relaxations[mode.name] = relaxation
         return faces
 
-    def add_free(self, name: str, route: tuple[int, ...], pose: str | None = None) -> str:
-        """A non-collision vertex through ``route``; ``pose`` = "start"/"goal" fixes the slider."""
+    def add_free(self, name: str, region: int, pose: str | None = None) -> str:
+        """A non-collision vertex in ``region``; ``pose`` = "start"/"goal" fixes the slider."""
         from pydrake.solvers import MathematicalProgram
 
         fixed = None if pose is None else tuple(self.ports[pose][:4])
-        mode = NonCollisionMode(
-            name, tuple(self.regions[k] for k in route), self.cfg.free_steps, self.half_ws, self.cfg.costs, fixed
-        )
+        mode = NonCollisionMode(name, self.regions[region], self.cfg.free_steps, self.half_ws, self.cfg.costs, fixed)
         prog = MathematicalProgram()
         variables = mode.add_to(prog)
         self.mg.graph.add_vertex(name, VertexProgram(prog, mode.ports(variables), variables))
@@ -201,7 +172,7 @@ class _Builder:
     def region_copy(self, tag: str, pose: str | None = None) -> list[str]:
         """One non-collision vertex per region, joined where regions overlap."""
         g = self.mg.graph
-        names = [self.add_free(f"free_{tag}_r{k}", (k,), pose) for k in range(len(self.regions))]
+        names = [self.add_free(f"free_{tag}_r{k}", k, pose) for k in range(len(self.regions))]
         for k, l in self.adjacency:
             g.add_edge(names[k], names[l])
             g.add_edge(names[l], names[k])
@@ -241,42 +212,6 @@ class _Builder:
                 if fj.face != fi.face:
                     g.add_edge(names[rf[fj.face]], fj.name)
 
-    def routes(self, a: int, b: int) -> list[tuple[int, ...]]:
-        return shortest_routes(self.adjacency, len(self.regions), a, b, self.cfg.routes_per_pair)
-
-    def wire_ends(self, first: list[FaceContactMode], last: list[FaceContactMode]) -> None:
-        """Approach routes source → first contacts, retreats last contacts → target."""
-        g, rf, routes = self.mg.graph, self.region_of_face, self.routes
-        for s in self.start_regions:
-            for f in first:
-                for k, route in enumerate(routes(s, rf[f.face])):
-                    name = self.add_free(f"approach_{f.name}_r{s}_{k}", route, "start")
-                    g.add_edge(SOURCE, name, port_u="state")
-                    g.add_edge(name, f.name)
-            for t in self.goal_regions if self.start_equals_goal else ():
-                for k, route in enumerate(routes(s, t)):
-                    name = self.add_free(f"direct_r{s}_r{t}_{k}", route, "start")
-                    g.add_edge(SOURCE, name, port_u="state")
-                    g.add_edge(name, TARGET, port_v="state")
-        for t in self.goal_regions:
-            for f in last:
-                for k, route in enumerate(routes(rf[f.face], t)):
-                    name = self.add_free(f"retreat_{f.name}_r{t}_{k}", route, "goal")
-                    g.add_edge(f.name, name)
-                    g.add_edge(name, TARGET, port_v="state")
-
-    def wire_transits(self, before: list[FaceContactMode], after: list[FaceContactMode]) -> None:
-        """Routes from every face in ``before`` to every other face in ``after``."""
-        g, rf = self.mg.graph, self.region_of_face
-        for fi in before:
-            for fj in after:
-                if fi.face == fj.face:
-                    continue
-                for k, route in enumerate(self.routes(rf[fi.face], rf[fj.face])):
-                    name = self.add_free(f"transit_{fi.name}_{fj.name}_{k}", route)
-                    g.add_edge(fi.name, name)
-                    g.add_edge(name, fj.name)
-
 
 def build_mode_graph(problem: PushingProblem) -> ModeGraph:
     """Build and relax every mode, then wire the graph (see module docstring)."""
@@ -295,15 +230,11 @@ def build_mode_graph(problem: PushingProblem) -> ModeGraph:
             builder.wire_exits(going[k], entering[k + 1])
     else:
         faces = builder.add_faces()
-        if layout == "routes":
-            builder.wire_ends(faces, faces)
-            builder.wire_transits(faces, faces)
+        builder.wire_region_ends(faces, faces)
+        if layout == "exits":
+            builder.wire_exits(faces, faces)
         else:
-            builder.wire_region_ends(faces, faces)
-            if layout == "exits":
-                builder.wire_exits(faces, faces)
-            else:
-                builder.wire_pairs(faces)
+            builder.wire_pairs(faces)
     mg = builder.mg
     mg.build_time_s = time.perf_counter() - start_time
     log.info("graph built: %s in %.2f s", mg.size, mg.build_time_s)

@@ -271,16 +271,13 @@ class FaceContactMode:
 
 @dataclass(frozen=True)
 class NonCollisionMode:
-    """Pusher moving freely through ``regions`` while the slider rests.
-
-    The pusher path visits the regions in order with ``intervals`` straight steps in
-    each; the knots that end one region's steps and start the next lie in both regions,
-    so every step stays inside one convex collision-free region (see module docstring).
+    """Pusher moving freely in ``region`` while the slider rests (see module docstring).
 
     Attributes:
         name: vertex name.
-        regions: collision-free regions in visiting order (non-dimensional A q ≤ b).
-        intervals: pusher steps per region.
+        region: collision-free region (non-dimensional A q ≤ b); the pusher makes
+            ``steps`` straight moves inside it, so it never touches the slider.
+        steps: pusher steps.
         half_workspace: bound on |p_x|, |p_y|, non-dimensional.
         costs: cost weights.
         fixed_pose: (p_x, p_y, c, s) when the slider pose is known (the approach from
@@ -290,22 +287,22 @@ class NonCollisionMode:
     """
 
     name: str
-    regions: tuple[Region, ...]
-    intervals: int
+    region: Region
+    steps: int
     half_workspace: float
     costs: CostConfig
     fixed_pose: tuple[float, float, float, float] | None = None
 
     @property
     def num_knots(self) -> int:
-        return len(self.regions) * self.intervals + 1
+        return self.steps + 1
 
     @_symbolic
     def add_to(self, prog) -> FreeVariables:
         """Add this mode's variables, convex constraints and costs to ``prog``."""
         from pydrake.solvers import LorentzConeConstraint, RotatedLorentzConeConstraint
 
-        K, m = self.num_knots, self.intervals
+        K = self.num_knots
         p = prog.NewContinuousVariables(2, f"{self.name}_p")
         c, s = prog.NewContinuousVariables(2, f"{self.name}_cs")
         q = prog.NewContinuousVariables(K, 2, f"{self.name}_q")
@@ -321,13 +318,12 @@ class NonCollisionMode:
             prog.AddConstraint(
                 LorentzConeConstraint(np.array([[0, 0], [1, 0], [0, 1.0]]), np.array([1.0, 0, 0])), [c, s]
             )
-        for l, region in enumerate(self.regions):
-            for k in range(l * m, (l + 1) * m + 1):
-                prog.AddLinearConstraint(region.A, -np.inf * np.ones(len(region.b)), region.b, q[k])
+        region = self.region
+        for k in range(K):
+            prog.AddLinearConstraint(region.A, -np.inf * np.ones(len(region.b)), region.b, q[k])
+        n, offset = region.distance_normal, region.distance_offset
         for j, tj in enumerate(t):
             # t φ(q) ≥ 1 with φ(q) = nᵀq − offset: the rotated cone (t, φ, 1).
-            region = self.regions[j // m]
-            n, offset = region.distance_normal, region.distance_offset
             A_cone = np.array([[1.0, 0, 0], [0, n[0], n[1]], [0, 0, 0]])
             prog.AddConstraint(
                 RotatedLorentzConeConstraint(A_cone, np.array([0.0, -offset, 1.0])), [tj, q[j + 1, 0], q[j + 1, 1]]
