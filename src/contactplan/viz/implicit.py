@@ -211,18 +211,7 @@ def animate_plan(plan: Mapping[str, Any], path: str | Path, fps: int = 12) -> Pa
 
 
 def write_media(plan: Mapping[str, Any], out_dir: str | Path, stem: str = "plan") -> dict[str, Path]:
-    """Write ``<stem>.png`` (forces and modes), ``<stem>.gif`` and, with ffmpeg, ``<stem>.mp4``.
+    """Write ``<stem>.png``, ``<stem>.gif`` and, if ffmpeg is installed, ``<stem>.mp4``."""
+    from contactplan.viz import media
 
-    Returns:
-        {"png": ..., "gif": ..., "mp4": ...} ("mp4" only when ffmpeg is installed).
-    """
-    out_dir = Path(out_dir)
-    media = {
-        "png": plot_forces_and_modes(plan, out_dir / f"{stem}.png"),
-        "gif": animate_plan(plan, out_dir / f"{stem}.gif"),
-    }
-    if shutil.which("ffmpeg"):
-        media["mp4"] = animate_plan(plan, out_dir / f"{stem}.mp4")
-    else:
-        log.info("ffmpeg not found: skipping %s.mp4", stem)
-    return media
+    return media.write_media(plot_forces_and_modes, animate_plan, plan, out_dir, stem)

@@ -15,7 +15,6 @@ function with the non-interactive "Agg" backend.
 from __future__ import annotations
 
 import logging
-import shutil
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -576,18 +575,7 @@ def animate_plan(plan: dict, path: str | Path, fps: int = 20, duration_s: float 
 
 
 def write_media(plan: dict, out_dir: Path, stem: str = "plan") -> dict[str, Path]:
-    """Write ``<stem>.png``, ``<stem>.gif`` and, if ffmpeg is installed, ``<stem>.mp4``.
+    """Write ``<stem>.png``, ``<stem>.gif`` and, if ffmpeg is installed, ``<stem>.mp4``."""
+    from contactplan.viz import media
 
-    Returns:
-        {"png": ..., "gif": ..., "mp4": ...} (no "mp4" without ffmpeg).
-    """
-    out_dir = Path(out_dir)
-    media = {
-        "png": plot_plan(plan, out_dir / f"{stem}.png"),
-        "gif": animate_plan(plan, out_dir / f"{stem}.gif"),
-    }
-    if shutil.which("ffmpeg"):
-        media["mp4"] = animate_plan(plan, out_dir / f"{stem}.mp4")
-    else:
-        logger.info("ffmpeg not found: skipping %s.mp4", stem)
-    return media
+    return media.write_media(plot_plan, animate_plan, plan, out_dir, stem)
