@@ -119,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
 
-    import pydrake
+    import importlib.metadata
 
     from contactplan.pushing.batch import run_batch
     from contactplan.pushing.checker import check_plan_file
@@ -138,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
         "date": time.strftime("%Y-%m-%d %H:%M"),
         "wall_time_s": time.time() - started,
         "machine": f"{platform.machine()}, {__import__('os').cpu_count()} cores, Python {platform.python_version()}",
-        "drake": getattr(pydrake, "__version__", "unknown"),
+        "drake": importlib.metadata.version("drake"),
         "workers": args.workers,
         "config_overrides": overrides,
         "command": "python benchmarks/pushing_benchmark.py " + " ".join(argv or __import__("sys").argv[1:]),
