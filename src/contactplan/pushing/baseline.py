@@ -38,9 +38,10 @@ f_k = Σ_i λ_{k,i}:
   outside the part; the same conservative half-plane test as the planner's collision-free
   regions), and because it is affine in q for fixed w it also holds on the straight
   segment between the two knots (what the checker samples while the slider rests).
-  Conversely any non-penetrating pair of knots in front of one common face satisfies it
-  with w one-hot, so the selector loses nothing else. This works for convex sliders and
-  for the T (one selector per convex part; contact faces are faces of the outline).
+  Conversely two knots in front of one common face satisfy it with w one-hot, and a
+  fractional w also admits segments that pass a corner (certified by a combination of
+  two face constraints). This works for convex sliders and for the T (one selector per
+  convex part; contact faces are faces of the outline).
 * boundary: knot 0 at the start pose / pusher start, knot N−1 at the goal pose / pusher
   goal; |p| within the workspace, |q| within the planner's region box.
 
