@@ -80,7 +80,7 @@ import numpy as np
 
 from contactplan.errors import InputError
 from contactplan.pushing.checker import check_plan
-from contactplan.pushing.plan import PLAN_FORMAT
+from contactplan.pushing.plan import problem_header
 from contactplan.pushing.problem import PushingProblem, rotation
 from contactplan.pushing.regions import contact_range
 
@@ -510,7 +510,7 @@ def solve_baseline(problem: PushingProblem, options: BaselineOptions = BaselineO
 def plan_document(tr: _Transcription, x: np.ndarray) -> dict:
     """The plan file (PLAN_FORMAT.md) of the program's point ``x``."""
     pb, prog, v, rho = tr.problem, tr.prog, tr.vars, tr.rho
-    ph, ls = pb.config.physics, pb.limit_surface
+    ls = pb.limit_surface
 
     def get(variables):
         return x[prog.FindDecisionVariableIndices(np.ravel(variables))].reshape(np.shape(variables))
@@ -548,16 +548,7 @@ def plan_document(tr: _Transcription, x: np.ndarray) -> dict:
     modes = [knot["mode"] for knot in knots]
     modes = [m for i, m in enumerate(modes) if i == 0 or m != modes[i - 1]]
     return {
-        "format": PLAN_FORMAT,
-        "slider": pb.slider.to_json(),
-        "mass": ph.mass_kg,
-        "pusher_radius": ph.pusher_radius_m,
-        "friction": {"table": ph.friction_table, "pusher": ph.friction_pusher},
-        "limit_surface": {"f_max": ls.f_max, "tau_max": ls.tau_max},
-        "start": pb.start.tolist(),
-        "goal": pb.goal.tolist(),
-        "pusher_start": pb.pusher_start.tolist(),
-        "pusher_goal": pb.pusher_goal.tolist(),
+        **problem_header(pb),
         "lower_bound": None,
         "cost": None,
         "gap": None,

@@ -107,6 +107,23 @@ class Plan:
         return cls(document)
 
 
+def problem_header(problem: PushingProblem) -> dict:
+    """The part of a plan file that describes the problem (format, slider, physics, poses)."""
+    ph, ls = problem.config.physics, problem.limit_surface
+    return {
+        "format": PLAN_FORMAT,
+        "slider": problem.slider.to_json(),
+        "mass": ph.mass_kg,
+        "pusher_radius": ph.pusher_radius_m,
+        "friction": {"table": ph.friction_table, "pusher": ph.friction_pusher},
+        "limit_surface": {"f_max": ls.f_max, "tau_max": ls.tau_max},
+        "start": problem.start.tolist(),
+        "goal": problem.goal.tolist(),
+        "pusher_start": problem.pusher_start.tolist(),
+        "pusher_goal": problem.pusher_goal.tolist(),
+    }
+
+
 def physical_knots(problem: PushingProblem, modes: dict, values: dict, path: tuple[str, ...]) -> list[Knot]:
     """Turn the non-dimensional NLP solution on ``path`` into knots (see PLAN_FORMAT.md).
 

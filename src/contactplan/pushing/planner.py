@@ -21,7 +21,7 @@ from contactplan.errors import SolverError
 from contactplan.gcs.shortest_path import restrict, sample_paths, solve_relaxation
 from contactplan.pushing.checker import check_plan
 from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_mode_graph
-from contactplan.pushing.plan import PLAN_FORMAT, Plan, physical_knots
+from contactplan.pushing.plan import Plan, physical_knots, problem_header
 from contactplan.pushing.problem import PushingProblem
 from contactplan.pushing.rounding import polish
 from contactplan.relax.tightness import moment_eigenvalue_ratios, quadratic_equality_violations
@@ -143,18 +143,8 @@ class PushingPlanner:
     @staticmethod
     def _document(problem: PushingProblem, mg: ModeGraph, lower_bound: float, polished) -> dict:
         knots = physical_knots(problem, mg.modes, polished.values, polished.path)
-        ph, ls = problem.config.physics, problem.limit_surface
         return {
-            "format": PLAN_FORMAT,
-            "slider": problem.slider.to_json(),
-            "mass": ph.mass_kg,
-            "pusher_radius": ph.pusher_radius_m,
-            "friction": {"table": ph.friction_table, "pusher": ph.friction_pusher},
-            "limit_surface": {"f_max": ls.f_max, "tau_max": ls.tau_max},
-            "start": problem.start.tolist(),
-            "goal": problem.goal.tolist(),
-            "pusher_start": problem.pusher_start.tolist(),
-            "pusher_goal": problem.pusher_goal.tolist(),
+            **problem_header(problem),
             "lower_bound": lower_bound,
             "cost": polished.cost,
             "gap": (polished.cost - lower_bound) / abs(lower_bound),
