@@ -46,6 +46,8 @@ from pathlib import Path
 
 import numpy as np
 
+from runinfo import planner_config, config_record, source_fingerprint, run_meta
+
 HERE = Path(__file__).resolve().parent
 DEFAULT_INSTANCES = HERE.parent.parent / "shared" / "instances" / "pushing_public.json"
 METHODS = ("planner", "baseline")
@@ -85,35 +87,6 @@ def fair_cost(document: dict) -> dict[str, float]:
         "length": parts["slider_length"] + parts["pusher_length"],
         **parts,
     }
-
-
-def planner_config(overrides: dict | None = None):
-    """``PushingConfig`` with JSON overrides (nested dataclasses given as dicts)."""
-    from contactplan.pushing.config import CostConfig, PhysicsConfig, PushingConfig
-    from contactplan.relax.relaxation import RelaxationOptions
-    from contactplan.relax.solvers import SolverChoice
-
-    nested = {"relaxation": RelaxationOptions, "solver": SolverChoice, "physics": PhysicsConfig, "costs": CostConfig}
-    return PushingConfig(**{k: nested[k](**v) if k in nested else v for k, v in (overrides or {}).items()})
-
-
-def config_record(overrides: dict | None) -> dict:
-    """The effective planner configuration (JSON-friendly)."""
-    from dataclasses import asdict
-
-    return json.loads(json.dumps(asdict(planner_config(overrides)), default=str))
-
-
-def source_fingerprint() -> str:
-    """SHA-1 of the ``contactplan`` sources this process imports (the planner may change during a run)."""
-    import hashlib
-    import importlib.util
-
-    digest = hashlib.sha1()
-    for root in importlib.util.find_spec("contactplan").submodule_search_locations:
-        for path in sorted(Path(root).rglob("*.py")):
-            digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
-    return digest.hexdigest()
 
 
 # ---------------------------------------------------------------------- workers
@@ -300,48 +273,6 @@ def plot(entries: list[dict], rows: list[dict], path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
-
-
-def run_meta(argv: list[str], workers: int, started: float) -> dict:
-    """Date, machine, Drake version and command line of this run."""
-    from importlib.metadata import version
-
-    return {
-        "date": time.strftime("%Y-%m-%d %H:%M:%S"),
-        "wall_time_s": time.time() - started,
-        "machine": f"{platform.node()} {platform.machine()}, {os.cpu_count()} cores, {platform.platform()}",
-        "python": platform.python_version(),
-        "drake": version("drake"),
-        "workers": workers,
-        "openblas_threads": os.environ.get("OPENBLAS_NUM_THREADS"),
-        "pythonpath": os.environ.get("PYTHONPATH"),
-        "command": " ".join([sys.executable, str(Path(sys.argv[0]))] + argv),
-        "git": git_state(),
-        "source_sha1": source_fingerprint(),
-        "contactplan_path": str(Path(__import__("contactplan").__file__).parent),
-    }
-
-
-def git_state() -> dict:
-    """Commit of the repository and a hash of the uncommitted changes of ``src/`` (the planner is a moving target)."""
-    import hashlib
-    import subprocess
-
-    def git(*cmd: str) -> str:
-        try:
-            return subprocess.run(["git", *cmd], capture_output=True, text=True, timeout=30, cwd=HERE.parent).stdout
-        except (OSError, subprocess.SubprocessError):
-            return ""
-
-    diff = git("diff", "HEAD", "--", "src")
-    for name in git("ls-files", "--others", "--exclude-standard", "--", "src").split():
-        path = HERE.parent / name
-        diff += f"\n?? {name}\n" + (path.read_text(errors="replace") if path.is_file() else "")
-    return {
-        "commit": git("rev-parse", "HEAD").strip() or None,
-        "src_dirty": bool(diff),
-        "src_diff_sha1": hashlib.sha1(diff.encode()).hexdigest() if diff else None,
-    }
 
 
 def write_csv(path: Path, entries: list[dict]) -> None:

@@ -25,18 +25,10 @@ import statistics
 import time
 from pathlib import Path
 
+from runinfo import planner_config
+
 HERE = Path(__file__).resolve().parent
 DEFAULT_INSTANCES = HERE.parent.parent / "shared" / "instances" / "pushing_public.json"
-
-
-def _config(overrides: dict):
-    from contactplan.pushing.config import CostConfig, PhysicsConfig, PushingConfig
-    from contactplan.relax.relaxation import RelaxationOptions
-    from contactplan.relax.solvers import SolverChoice
-
-    nested = {"relaxation": RelaxationOptions, "solver": SolverChoice, "physics": PhysicsConfig, "costs": CostConfig}
-    kwargs = {k: nested[k](**v) if k in nested else v for k, v in overrides.items()}
-    return PushingConfig(**kwargs)
 
 
 def _median(values):
@@ -127,7 +119,7 @@ def main(argv: list[str] | None = None) -> int:
     overrides = json.loads(args.config_json)
     out = HERE / "out" / args.tag
     started = time.time()
-    entries = run_batch(args.instances, out, _config(overrides), args.workers, False, args.sliders, args.limit)
+    entries = run_batch(args.instances, out, planner_config(overrides), args.workers, False, args.sliders, args.limit)
     for e in entries:
         if e["success"]:
             e["checker_violations"] = len(check_plan_file(out / e["plan"]))
