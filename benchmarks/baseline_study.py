@@ -46,6 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
+from contactplan.pushing.metrics import fair_cost
 from runinfo import planner_config, config_record, source_fingerprint, run_meta
 
 HERE = Path(__file__).resolve().parent
@@ -53,40 +54,6 @@ DEFAULT_INSTANCES = HERE.parent.parent / "shared" / "instances" / "pushing_publi
 METHODS = ("planner", "baseline")
 
 log = logging.getLogger("baseline_study")
-
-
-# -------------------------------------------------------------------- fair cost
-
-
-def _rotation(theta: float) -> np.ndarray:
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([[c, -s], [s, c]])
-
-
-def fair_cost(document: dict) -> dict[str, float]:
-    """The same cost for any plan, from its knots only (see module docstring).
-
-    Returns:
-        {"squared": J_sq (m²), "length": J_len (m), "slider_squared", "pusher_squared",
-        "slider_length", "pusher_length"}.
-    """
-    outline = np.asarray(document["slider"]["vertices"], dtype=float)
-    poses = np.array([k["slider"] for k in document["knots"]], dtype=float)
-    pusher = np.array([k["pusher"] for k in document["knots"]], dtype=float)
-    vertices = np.array([outline @ _rotation(th).T + pose[:2] for pose, th in zip(poses, poses[:, 2])])
-    vertex_steps = np.linalg.norm(np.diff(vertices, axis=0), axis=2)  # (K-1, n_v)
-    pusher_steps = np.linalg.norm(np.diff(pusher, axis=0), axis=1)
-    parts = {
-        "slider_squared": float(np.sum(np.mean(vertex_steps**2, axis=1))),
-        "pusher_squared": float(np.sum(pusher_steps**2)),
-        "slider_length": float(np.sum(np.mean(vertex_steps, axis=1))),
-        "pusher_length": float(np.sum(pusher_steps)),
-    }
-    return {
-        "squared": parts["slider_squared"] + parts["pusher_squared"],
-        "length": parts["slider_length"] + parts["pusher_length"],
-        **parts,
-    }
 
 
 # ---------------------------------------------------------------------- workers

@@ -1,10 +1,8 @@
-"""Tests of the contact-implicit baseline and of the fair cost of the baseline study."""
+"""Tests of the contact-implicit baseline and of the planner-independent plan costs."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -12,18 +10,9 @@ import pytest
 from contactplan.errors import InputError
 from contactplan.pushing.baseline import BaselineOptions, solve_baseline, straight_line_guess
 from contactplan.pushing.checker import check_plan
+from contactplan.pushing.metrics import fair_cost
 from contactplan.pushing.geometry import standard_slider
 from contactplan.pushing.problem import PushingProblem
-
-STUDY = Path(__file__).resolve().parents[1] / "benchmarks" / "baseline_study.py"
-
-
-def _study():
-    spec = importlib.util.spec_from_file_location("baseline_study", STUDY)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
 
 @pytest.fixture(scope="module")
 def easy_problem() -> PushingProblem:
@@ -82,7 +71,7 @@ def test_fair_cost_of_a_hand_made_plan():
             ((0.1, 0.0, math.pi / 2), (-0.1, 0.0)),
         ]
     )
-    cost = _study().fair_cost(plan)
+    cost = fair_cost(plan)
     assert cost["length"] == pytest.approx(0.1 + (0.1 + 0.1) + 0.2)
     assert cost["squared"] == pytest.approx(0.01 + (0.01 + 0.01) + 0.04)
     assert cost["slider_length"] == pytest.approx(0.3)
@@ -92,6 +81,5 @@ def test_fair_cost_of_a_hand_made_plan():
 def test_fair_length_cost_does_not_depend_on_the_knot_count():
     coarse = _plan([((0.0, 0.0, 0.0), (-0.3, 0.0)), ((0.2, 0.0, 0.0), (-0.1, 0.0))])
     fine = _plan([((0.1 * k, 0.0, 0.0), (-0.3 + 0.1 * k, 0.0)) for k in range(3)])
-    fair_cost = _study().fair_cost
     assert fair_cost(fine)["length"] == pytest.approx(fair_cost(coarse)["length"]) == pytest.approx(0.4)
     assert fair_cost(fine)["squared"] == pytest.approx(0.5 * fair_cost(coarse)["squared"])
