@@ -80,6 +80,7 @@ import numpy as np
 
 from contactplan.errors import InputError
 from contactplan.pushing.checker import check_plan
+from contactplan.pushing.modes import symbolic
 from contactplan.pushing.plan import problem_header
 from contactplan.pushing.problem import PushingProblem, rotation
 from contactplan.pushing.regions import contact_range
@@ -209,6 +210,7 @@ class _Variables:
 class _Transcription:
     """The non-dimensional program of the module docstring for one problem."""
 
+    @symbolic
     def __init__(self, problem: PushingProblem, options: BaselineOptions) -> None:
         from pydrake.solvers import MathematicalProgram
 

@@ -64,7 +64,7 @@ def _constrain(prog, expr, lb: float, ub: float, description: str) -> None:
     binding.evaluator().set_description(description)
 
 
-def _symbolic(method):
+def symbolic(method):
     """Run ``method`` with numpy's floating-point checks off.
 
     Arithmetic on object arrays of pydrake expressions trips numpy's "invalid value"
@@ -182,7 +182,7 @@ class FaceContactMode:
             return self.last_pose
         return None
 
-    @_symbolic
+    @symbolic
     def add_to(self, prog, redundant: bool = False) -> FaceVariables:
         """Add this mode's variables, constraints and costs to ``prog``.
 
@@ -260,7 +260,7 @@ class FaceContactMode:
             for k in range(self.num_knots - 1)
         ]
 
-    @_symbolic
+    @symbolic
     def ports(self, v: FaceVariables) -> dict[str, np.ndarray]:
         q = self.pusher_position(v.a)
         return {
@@ -297,7 +297,7 @@ class NonCollisionMode:
     def num_knots(self) -> int:
         return self.steps + 1
 
-    @_symbolic
+    @symbolic
     def add_to(self, prog) -> FreeVariables:
         """Add this mode's variables, convex constraints and costs to ``prog``."""
         from pydrake.solvers import LorentzConeConstraint, RotatedLorentzConeConstraint
