@@ -7,6 +7,7 @@ puts this folder on ``sys.path``).
 from __future__ import annotations
 
 import json
+import logging
 import os
 import platform
 import sys
@@ -80,3 +81,10 @@ def run_meta(argv: list[str], workers: int, started: float) -> dict:
         "source_sha1": source_fingerprint(),
         "contactplan_path": str(Path(__import__("contactplan").__file__).parent),
     }
+
+
+def setup_run() -> None:
+    """Per-stage log lines, quiet Drake, one BLAS thread (faster on these solves)."""
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    logging.getLogger("drake").setLevel(logging.WARNING)
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runinfo import planner_config, config_record, source_fingerprint, run_meta
+from runinfo import setup_run, planner_config, config_record, source_fingerprint, run_meta
 
 HERE = Path(__file__).resolve().parent
 BOX_AREA_M2 = 0.04
@@ -338,9 +338,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--layout", default=None, help="graph layout (default: the planner's default)")
     parser.add_argument("--config-json", default="{}", help="PushingConfig overrides as JSON")
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    logging.getLogger("drake").setLevel(logging.WARNING)
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    setup_run()
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
     from tqdm import tqdm
