@@ -297,6 +297,10 @@ def main(argv: list[str] | None = None) -> int:
     tasks = [(m, inst) for inst in instances for m in args.methods]
     log.info("%d instances × %s = %d runs on %d worker(s)", len(instances), args.methods, len(tasks), args.workers)
     entries = []
+    # One JSON line per finished run, so a crash of this process loses nothing (removed at the end).
+    partial = args.out_dir / f"{args.tag}.partial.jsonl"
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    partial.write_text("")
     with ProcessPoolExecutor(max_workers=max(1, args.workers), max_tasks_per_child=1) as pool:
         futures = {
             pool.submit(run_one, m, inst, descriptions.get(inst.slider_name), args.knots, plan_dir, overrides): (m, inst)
@@ -310,6 +314,8 @@ def main(argv: list[str] | None = None) -> int:
                 entry = {"index": inst.index, "slider": inst.slider_name, "method": m, "success": False,
                          "solver_success": False, "status": "crashed", "error": repr(exc), "times": {}, "fair": None}
             entries.append(entry)
+            with open(partial, "a") as fh:
+                fh.write(json.dumps(entry, default=float) + "\n")
             fair = entry.get("fair") or {}
             log.info("instance %3d %-9s %-8s %s (%s) J_len %s in %.1f s", inst.index, inst.slider_name, m,
                      "ok" if entry["success"] else "FAILED", entry.get("status"),
@@ -348,6 +354,7 @@ def main(argv: list[str] | None = None) -> int:
         + table + notes
     )
     plot(entries, rows, stem.with_suffix(".png"))
+    partial.unlink(missing_ok=True)
     log.info("results in %s.{json,csv,md,png}", stem)
     print(table)
     return 0

@@ -240,6 +240,10 @@ def main(argv: list[str] | None = None) -> int:
     specs = instances(args.steps, args.limit)
     log.info("%d runs on %d worker(s)", len(specs), args.workers)
     entries = []
+    # One JSON line per finished run, so a crash of this process loses nothing (removed at the end).
+    partial = args.out_dir / f"{args.tag}.partial.jsonl"
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    partial.write_text("")
     with ProcessPoolExecutor(max_workers=max(1, args.workers), max_tasks_per_child=1) as pool:
         futures = {pool.submit(run_one, spec, args.slider, overrides): spec for spec in specs}
         for future in tqdm(as_completed(futures), total=len(futures), desc="rotation study", unit="run"):
@@ -249,6 +253,8 @@ def main(argv: list[str] | None = None) -> int:
             except Exception as exc:  # the worker died
                 entry = dict(spec, slider=args.slider, success=False, error=f"worker crashed: {exc!r}")
             entries.append(entry)
+            with open(partial, "a") as fh:
+                fh.write(json.dumps(entry, default=float) + "\n")
             if entry["success"]:
                 log.info("Δθ %.3f start %s: L %.3f R %.3f C %.3f, GCS loss %s, SDP loss %s", entry["dtheta"], entry["start"],
                          entry["lower_bound"], entry["restriction_cost"], entry["cost"], _pct(entry["gcs_loss"]), _pct(entry["sdp_loss"]))
@@ -290,6 +296,7 @@ def main(argv: list[str] | None = None) -> int:
         + "\n"
     )
     plot(entries, rows, stem.with_suffix(".png"))
+    partial.unlink(missing_ok=True)
     log.info("results in %s.{json,csv,md,png}", stem)
     print(table)
     return 0

@@ -353,6 +353,10 @@ def main(argv: list[str] | None = None) -> int:
     tasks.sort(key=lambda t: -t[0])
     log.info("%d runs (N_F in %s, %d poses each) on %d worker(s)", len(tasks), args.faces, args.limit, args.workers)
     entries = []
+    # One JSON line per finished run, so a crash of this process loses nothing (removed at the end).
+    partial = args.out_dir / f"{args.tag}.partial.jsonl"
+    args.out_dir.mkdir(parents=True, exist_ok=True)
+    partial.write_text("")
     with ProcessPoolExecutor(max_workers=max(1, args.workers), max_tasks_per_child=1) as pool:
         futures = {pool.submit(run_one, *task, overrides): task for task in tasks}
         for future in tqdm(as_completed(futures), total=len(futures), desc="scaling study", unit="run"):
@@ -362,6 +366,8 @@ def main(argv: list[str] | None = None) -> int:
             except Exception as exc:  # the worker died
                 entry = {"num_faces": n, "pose_index": k, "start": pose, "success": False, "error": f"worker crashed: {exc!r}"}
             entries.append(entry)
+            with open(partial, "a") as fh:
+                fh.write(json.dumps(entry, default=float) + "\n")
             t = entry.get("times") or {}
             log.info("N_F=%2d pose %d: %s, relax %.1f s, %s edges", n, k, "ok" if entry["success"] else f"FAILED ({entry['error']})",
                      t.get("relax", float("nan")), entry.get("graph_size", {}).get("edges"))
@@ -404,6 +410,7 @@ def main(argv: list[str] | None = None) -> int:
         "over the successful runs.\n\n" + table + explanation(rows, fit, config["graph_layout"])
     )
     plot(entries, fit, stem.with_suffix(".png"))
+    partial.unlink(missing_ok=True)
     log.info("results in %s.{json,csv,md,png}", stem)
     print(table)
     return 0
