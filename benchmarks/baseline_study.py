@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from contactplan.pushing.metrics import fair_cost
-from runinfo import planner_config, config_record, source_fingerprint, run_meta
+from runinfo import Checkpoint, source_drift, planner_config, config_record, source_fingerprint, run_meta
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_INSTANCES = HERE.parent.parent / "shared" / "instances" / "pushing_public.json"
@@ -297,10 +297,7 @@ def main(argv: list[str] | None = None) -> int:
     tasks = [(m, inst) for inst in instances for m in args.methods]
     log.info("%d instances × %s = %d runs on %d worker(s)", len(instances), args.methods, len(tasks), args.workers)
     entries = []
-    # One JSON line per finished run, so a crash of this process loses nothing (removed at the end).
-    partial = args.out_dir / f"{args.tag}.partial.jsonl"
-    args.out_dir.mkdir(parents=True, exist_ok=True)
-    partial.write_text("")
+    partial = Checkpoint(args.out_dir / f"{args.tag}.partial.jsonl")
     with ProcessPoolExecutor(max_workers=max(1, args.workers), max_tasks_per_child=1) as pool:
         futures = {
             pool.submit(run_one, m, inst, descriptions.get(inst.slider_name), args.knots, plan_dir, overrides): (m, inst)
@@ -314,8 +311,7 @@ def main(argv: list[str] | None = None) -> int:
                 entry = {"index": inst.index, "slider": inst.slider_name, "method": m, "success": False,
                          "solver_success": False, "status": "crashed", "error": repr(exc), "times": {}, "fair": None}
             entries.append(entry)
-            with open(partial, "a") as fh:
-                fh.write(json.dumps(entry, default=float) + "\n")
+            partial.add(entry)
             fair = entry.get("fair") or {}
             log.info("instance %3d %-9s %-8s %s (%s) J_len %s in %.1f s", inst.index, inst.slider_name, m,
                      "ok" if entry["success"] else "FAILED", entry.get("status"),
@@ -323,12 +319,7 @@ def main(argv: list[str] | None = None) -> int:
     entries.sort(key=lambda e: (e["index"], e["method"]))
     rows = summarize(entries)
     meta = run_meta(argv, args.workers, started)
-    meta["run_sources"] = sorted({e["source_sha1"] for e in entries if e.get("source_sha1")})
-    drift = ""
-    if len(meta["run_sources"]) > 1:
-        drift = (f"**Warning: the contactplan sources changed during this run ({len(meta['run_sources'])} versions "
-                 "in the workers); the results mix planner versions. Re-run on a frozen tree.**\n\n")
-        log.warning("the contactplan sources changed during this run: %s", meta["run_sources"])
+    drift = source_drift(meta, entries)
     meta.update(instances=str(args.instances), baseline_knots=args.knots, limit=args.limit, sliders=args.sliders,
                 config_overrides=overrides, config=config)
     out = args.out_dir
@@ -354,7 +345,7 @@ def main(argv: list[str] | None = None) -> int:
         + table + notes
     )
     plot(entries, rows, stem.with_suffix(".png"))
-    partial.unlink(missing_ok=True)
+    partial.close()
     log.info("results in %s.{json,csv,md,png}", stem)
     print(table)
     return 0

@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runinfo import setup_run, planner_config, config_record, source_fingerprint, run_meta
+from runinfo import Checkpoint, setup_run, source_drift, planner_config, config_record, source_fingerprint, run_meta
 
 HERE = Path(__file__).resolve().parent
 TRANSLATIONS = ((0.0, 0.0), (-0.1, 0.05), (0.1, -0.1), (0.05, 0.12))
@@ -240,10 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     specs = instances(args.steps, args.limit)
     log.info("%d runs on %d worker(s)", len(specs), args.workers)
     entries = []
-    # One JSON line per finished run, so a crash of this process loses nothing (removed at the end).
-    partial = args.out_dir / f"{args.tag}.partial.jsonl"
-    args.out_dir.mkdir(parents=True, exist_ok=True)
-    partial.write_text("")
+    partial = Checkpoint(args.out_dir / f"{args.tag}.partial.jsonl")
     with ProcessPoolExecutor(max_workers=max(1, args.workers), max_tasks_per_child=1) as pool:
         futures = {pool.submit(run_one, spec, args.slider, overrides): spec for spec in specs}
         for future in tqdm(as_completed(futures), total=len(futures), desc="rotation study", unit="run"):
@@ -253,8 +250,7 @@ def main(argv: list[str] | None = None) -> int:
             except Exception as exc:  # the worker died
                 entry = dict(spec, slider=args.slider, success=False, error=f"worker crashed: {exc!r}")
             entries.append(entry)
-            with open(partial, "a") as fh:
-                fh.write(json.dumps(entry, default=float) + "\n")
+            partial.add(entry)
             if entry["success"]:
                 log.info("Δθ %.3f start %s: L %.3f R %.3f C %.3f, GCS loss %s, SDP loss %s", entry["dtheta"], entry["start"],
                          entry["lower_bound"], entry["restriction_cost"], entry["cost"], _pct(entry["gcs_loss"]), _pct(entry["sdp_loss"]))
@@ -263,12 +259,7 @@ def main(argv: list[str] | None = None) -> int:
     entries.sort(key=lambda e: (e["step"], e["translation_index"]))
     rows, trend = summarize(entries), trends(entries)
     meta = run_meta(argv, args.workers, started)
-    meta["run_sources"] = sorted({e["source_sha1"] for e in entries if e.get("source_sha1")})
-    drift = ""
-    if len(meta["run_sources"]) > 1:
-        drift = (f"**Warning: the contactplan sources changed during this run ({len(meta['run_sources'])} versions "
-                 "in the workers); the results mix planner versions. Re-run on a frozen tree.**\n\n")
-        log.warning("the contactplan sources changed during this run: %s", meta["run_sources"])
+    drift = source_drift(meta, entries)
     meta.update(config_overrides=overrides, config=config, slider=args.slider, steps=args.steps, translations=list(TRANSLATIONS[: args.limit or len(TRANSLATIONS)]))
     out = args.out_dir
     out.mkdir(parents=True, exist_ok=True)
@@ -296,7 +287,7 @@ def main(argv: list[str] | None = None) -> int:
         + "\n"
     )
     plot(entries, rows, stem.with_suffix(".png"))
-    partial.unlink(missing_ok=True)
+    partial.close()
     log.info("results in %s.{json,csv,md,png}", stem)
     print(table)
     return 0

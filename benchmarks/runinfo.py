@@ -88,3 +88,31 @@ def setup_run() -> None:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     logging.getLogger("drake").setLevel(logging.WARNING)
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+
+def source_drift(meta: dict, entries: list[dict]) -> str:
+    """Record the source hashes the workers saw; a Markdown warning if there was more than one."""
+    meta["run_sources"] = sorted({e["source_sha1"] for e in entries if e.get("source_sha1")})
+    if len(meta["run_sources"]) <= 1:
+        return ""
+    logging.getLogger(__name__).warning("the contactplan sources changed during this run: %s", meta["run_sources"])
+    return (
+        f"**Warning: the contactplan sources changed during this run ({len(meta['run_sources'])} versions "
+        "in the workers); the results mix planner versions. Re-run on a frozen tree.**\n\n"
+    )
+
+
+class Checkpoint:
+    """One JSON line per finished run, so a crash of the runner loses nothing; removed at the end."""
+
+    def __init__(self, path: Path) -> None:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text("")
+        self.path = path
+
+    def add(self, entry: dict) -> None:
+        with open(self.path, "a") as fh:
+            fh.write(json.dumps(entry, default=float) + "\n")
+
+    def close(self) -> None:
+        self.path.unlink(missing_ok=True)

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runinfo import setup_run, planner_config, config_record, source_fingerprint, run_meta
+from runinfo import Checkpoint, setup_run, source_drift, planner_config, config_record, source_fingerprint, run_meta
 
 HERE = Path(__file__).resolve().parent
 BOX_AREA_M2 = 0.04
@@ -353,10 +353,7 @@ def main(argv: list[str] | None = None) -> int:
     tasks.sort(key=lambda t: -t[0])
     log.info("%d runs (N_F in %s, %d poses each) on %d worker(s)", len(tasks), args.faces, args.limit, args.workers)
     entries = []
-    # One JSON line per finished run, so a crash of this process loses nothing (removed at the end).
-    partial = args.out_dir / f"{args.tag}.partial.jsonl"
-    args.out_dir.mkdir(parents=True, exist_ok=True)
-    partial.write_text("")
+    partial = Checkpoint(args.out_dir / f"{args.tag}.partial.jsonl")
     with ProcessPoolExecutor(max_workers=max(1, args.workers), max_tasks_per_child=1) as pool:
         futures = {pool.submit(run_one, *task, overrides): task for task in tasks}
         for future in tqdm(as_completed(futures), total=len(futures), desc="scaling study", unit="run"):
@@ -366,20 +363,14 @@ def main(argv: list[str] | None = None) -> int:
             except Exception as exc:  # the worker died
                 entry = {"num_faces": n, "pose_index": k, "start": pose, "success": False, "error": f"worker crashed: {exc!r}"}
             entries.append(entry)
-            with open(partial, "a") as fh:
-                fh.write(json.dumps(entry, default=float) + "\n")
+            partial.add(entry)
             t = entry.get("times") or {}
             log.info("N_F=%2d pose %d: %s, relax %.1f s, %s edges", n, k, "ok" if entry["success"] else f"FAILED ({entry['error']})",
                      t.get("relax", float("nan")), entry.get("graph_size", {}).get("edges"))
     entries.sort(key=lambda e: (e["num_faces"], e["pose_index"]))
     rows, fit = per_faces(entries), fits(entries)
     meta = run_meta(argv, args.workers, started)
-    meta["run_sources"] = sorted({e["source_sha1"] for e in entries if e.get("source_sha1")})
-    drift = ""
-    if len(meta["run_sources"]) > 1:
-        drift = (f"**Warning: the contactplan sources changed during this run ({len(meta['run_sources'])} versions "
-                 "in the workers); the results mix planner versions. Re-run on a frozen tree.**\n\n")
-        log.warning("the contactplan sources changed during this run: %s", meta["run_sources"])
+    drift = source_drift(meta, entries)
     meta.update(config_overrides=overrides, config=config, faces=args.faces, poses_per_face_count=args.limit, seed=args.seed, slider_area_m2=BOX_AREA_M2)
     out = args.out_dir
     out.mkdir(parents=True, exist_ok=True)
@@ -410,7 +401,7 @@ def main(argv: list[str] | None = None) -> int:
         "over the successful runs.\n\n" + table + explanation(rows, fit, config["graph_layout"])
     )
     plot(entries, fit, stem.with_suffix(".png"))
-    partial.unlink(missing_ok=True)
+    partial.close()
     log.info("results in %s.{json,csv,md,png}", stem)
     print(table)
     return 0
