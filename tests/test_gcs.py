@@ -54,3 +54,19 @@ def test_unreachable_target_is_reported():
     g.add_edge("A", "t", port_v="state")
     with pytest.raises(InfeasibleProblemError, match="infeasible"):
         solve_relaxation(g, "s", "t", SolverChoice())
+
+
+def test_programs_on_outgoing_edges_keep_the_optimum():
+    # Same graph, every vertex program imposed on its outgoing edge only: the paths
+    # cost the same and the relaxation still bounds them from below.
+    g = ConvexGraph()
+    g.add_point("s", [0.0])
+    g.add_point("t", [3.0])
+    for name, c in (("A", 1.0), ("B1", 1.5), ("B2", 1.5)):
+        g.add_vertex(name, segment(c), on_out_edges=True)
+    for u, v in (("s", "A"), ("A", "t"), ("s", "B1"), ("B1", "B2"), ("B2", "t")):
+        g.add_edge(u, v, port_u="state" if u == "s" else "last", port_v="state" if v == "t" else "first")
+    relaxed = solve_relaxation(g, "s", "t", SolverChoice(), preprocessing=False)
+    assert relaxed.lower_bound == pytest.approx(7.5, abs=1e-4)
+    assert restrict(g, ("s", "B1", "B2", "t"), SolverChoice()).cost == pytest.approx(7.5, abs=1e-5)
+    assert restrict(g, ("s", "A", "t"), SolverChoice()).cost == pytest.approx(10.0, abs=1e-5)

@@ -56,7 +56,10 @@ def _add_push(sub) -> None:
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--solver", default="clarabel", choices=["clarabel", "scs", "csdp", "mosek"])
     p.add_argument("--paths", type=int, default=None, help="candidate paths to round (default 5)")
-    p.add_argument("--layout", choices=["layered", "exits", "regions"], default=None, help="non-collision graph layout")
+    p.add_argument("--layout", choices=["tree", "layered", "exits", "regions"], default=None, help="graph layout (default tree)")
+    p.add_argument(
+        "--max-contacts", type=int, default=None, help="face contacts a plan may make (default: 3, or 2 for sliders with many faces)"
+    )
     p.add_argument("--dense", action="store_true", help="dense (one block per mode) instead of band-sparse SDP")
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the animation")
     p.add_argument("--workers", type=int, default=1, help="batch: parallel worker processes")
@@ -72,6 +75,8 @@ def _push_config(args):
         kwargs["num_paths"] = args.paths
     if args.layout is not None:
         kwargs["graph_layout"] = args.layout
+    if args.max_contacts is not None:
+        kwargs["max_contacts"] = args.max_contacts
     if args.dense:
         kwargs["relaxation"] = RelaxationOptions(sparsity="dense")
     return PushingConfig(**kwargs)

@@ -32,8 +32,8 @@ class VertexProgram:
     data: object = None
 
 
-def _linear_rows(prog) -> tuple[np.ndarray, np.ndarray]:
-    """Stack every linear (in)equality and bound of ``prog`` as A x ≤ b."""
+def _linear_rows(prog, bounds_only: bool = False) -> tuple[np.ndarray, np.ndarray]:
+    """Stack every linear (in)equality and bound of ``prog`` (only the bounds) as A x ≤ b."""
     n = prog.num_vars()
     rows, rhs = [], []
 
@@ -50,7 +50,7 @@ def _linear_rows(prog) -> tuple[np.ndarray, np.ndarray]:
     for b in prog.bounding_box_constraints():
         e = b.evaluator()
         add(np.eye(len(b.variables())), e.lower_bound(), e.upper_bound(), b.variables())
-    for b in list(prog.linear_constraints()) + list(prog.linear_equality_constraints()):
+    for b in [] if bounds_only else list(prog.linear_constraints()) + list(prog.linear_equality_constraints()):
         e = b.evaluator()
         add(e.GetDenseA(), e.lower_bound(), e.upper_bound(), b.variables())
     if not rows:
@@ -88,6 +88,7 @@ class ConvexGraph:
         self.gcs = GraphOfConvexSets()
         self.costs_on_edges = costs_on_edges
         self._costs: dict[str, list] = {}
+        self._on_out_edges: dict[str, tuple[list, list]] = {}
         self.vertices: dict[str, object] = {}
         self.programs: dict[str, VertexProgram] = {}
         self.edges: dict[tuple[str, str], object] = {}
@@ -101,28 +102,39 @@ class ConvexGraph:
         self.vertices[name] = vertex
         self._ports[name] = {port: np.asarray(vertex.x())}
 
-    def add_vertex(self, name: str, vp: VertexProgram) -> None:
-        """Place the convex program ``vp`` on a new vertex called ``name``."""
+    def add_vertex(self, name: str, vp: VertexProgram, on_out_edges: bool = False) -> None:
+        """Place the convex program ``vp`` on a new vertex called ``name``.
+
+        With ``on_out_edges`` the vertex set is only the box of the variable bounds, and
+        every other constraint and the cost go on each outgoing edge's copy of x_v. A
+        path leaves the vertex through exactly one edge, so paths are unchanged; a vertex
+        with one incoming and one outgoing edge has both copies equal in the relaxation
+        (conservation of flow), so its program is imposed once instead of twice.
+        """
         from pydrake.geometry.optimization import HPolyhedron
         from pydrake.solvers import Binding, Constraint, Cost
 
         if name in self.vertices:
             raise InputError(f"duplicate vertex name {name!r}")
         prog = vp.program
-        A, b = _linear_rows(prog)
+        A, b = _linear_rows(prog, bounds_only=on_out_edges)
         vertex = self.gcs.AddVertex(HPolyhedron(A, b), name)
         x = vertex.x()
-
-        def local(variables):
-            return x[prog.FindDecisionVariableIndices(variables)]
-
-        for getter in _CONIC:
-            for binding in getattr(prog, getter)():
-                vertex.AddConstraint(Binding[Constraint](binding.evaluator(), local(binding.variables())))
-        self._costs[name] = [(b.evaluator(), prog.FindDecisionVariableIndices(b.variables())) for b in prog.GetAllCosts()]
-        if not self.costs_on_edges:
-            for evaluator, index in self._costs[name]:
-                vertex.AddCost(Binding[Cost](evaluator, x[index]))
+        index = prog.FindDecisionVariableIndices
+        constraints = []
+        for getter in _CONIC + (("linear_constraints", "linear_equality_constraints") if on_out_edges else ()):
+            constraints += [(binding.evaluator(), index(binding.variables())) for binding in getattr(prog, getter)()]
+        costs = [(binding.evaluator(), index(binding.variables())) for binding in prog.GetAllCosts()]
+        if on_out_edges:
+            self._on_out_edges[name] = (constraints, costs)
+        else:
+            for evaluator, idx in constraints:
+                vertex.AddConstraint(Binding[Constraint](evaluator, x[idx]))
+            if self.costs_on_edges:
+                self._costs[name] = costs
+            else:
+                for evaluator, idx in costs:
+                    vertex.AddCost(Binding[Cost](evaluator, x[idx]))
         substitution = {var: x[i] for i, var in enumerate(prog.decision_variables())}
         self._ports[name] = {
             port: np.array([_as_expression(expr).Substitute(substitution) for expr in np.ravel(exprs)])
@@ -140,14 +152,18 @@ class ConvexGraph:
         pv = self._ports[v].get(port_v, self._ports[v].get("state"))
         if pu is None or pv is None or len(pu) != len(pv):
             raise InputError(f"edge {u!r} -> {v!r}: ports {port_u!r}/{port_v!r} do not match")
-        from pydrake.solvers import Binding, Cost
+        from pydrake.solvers import Binding, Constraint, Cost
 
         edge = self.gcs.AddEdge(self.vertices[u], self.vertices[v], f"{u}->{v}")
         for a, c in zip(pu, pv):
             edge.AddConstraint(a == c)
-        if self.costs_on_edges:
-            for evaluator, index in self._costs.get(v, []):
-                edge.AddCost(Binding[Cost](evaluator, edge.xv()[index]))
+        for evaluator, index in self._costs.get(v, []):
+            edge.AddCost(Binding[Cost](evaluator, edge.xv()[index]))
+        constraints, costs = self._on_out_edges.get(u, ((), ()))
+        for evaluator, index in constraints:
+            edge.AddConstraint(Binding[Constraint](evaluator, edge.xu()[index]))
+        for evaluator, index in costs:
+            edge.AddCost(Binding[Cost](evaluator, edge.xu()[index]))
         self.edges[(u, v)] = edge
 
     def vertex_values(self, name: str, result) -> np.ndarray:

@@ -92,10 +92,14 @@ _CLARABEL_RETRIES = (
 )
 
 
-def solve_relaxation(graph: ConvexGraph, source: str, target: str, choice: SolverChoice) -> RelaxedSolution:
+def solve_relaxation(
+    graph: ConvexGraph, source: str, target: str, choice: SolverChoice, preprocessing: bool = True
+) -> RelaxedSolution:
     """Solve the GCS convex relaxation from ``source`` to ``target``.
 
     A numerical failure of Clarabel is retried with the settings of ``_CLARABEL_RETRIES``.
+    ``preprocessing`` (Drake's removal of edges on no source-target path) costs one small
+    program per edge; it is useless on a graph where every edge lies on such a path.
 
     Raises:
         InfeasibleProblemError: no path is feasible even in the relaxation (e.g. the
@@ -106,9 +110,11 @@ def solve_relaxation(graph: ConvexGraph, source: str, target: str, choice: Solve
 
     start = time.perf_counter()
     retries = [("default settings", {}, True)] + (list(_CLARABEL_RETRIES) if choice.name == "clarabel" else [])
-    for label, settings, preprocessing in retries:
+    if not preprocessing:
+        retries = [r for r in retries if r[1] or r[2]]  # dropping preprocessing changes nothing here
+    for label, settings, preprocess in retries:
         options = _options(choice)
-        options.preprocessing = preprocessing
+        options.preprocessing = preprocess and preprocessing
         for key, value in settings.items():
             options.solver_options.SetOption(ClarabelSolver.id(), key, value)
         result = graph.gcs.SolveShortestPath(graph.vertices[source], graph.vertices[target], options)

@@ -75,13 +75,21 @@ class PushingConfig:
         knots_face: knot points per face-contact mode (≥ 2).
         free_steps: straight pusher steps per collision-free region in non-collision
             modes (≥ 1).
-        graph_layout: ``"regions"``: the talk's layout, one non-collision vertex per
-            region and per pair of faces; ``"exits"``: one copy of the regions per
-            face, to leave it; ``"layered"`` (default): exits, with the k-th contact of
-            a path in its own copy of the face vertices (k ≤ max_contacts), so the
-            graph is acyclic and the relaxation cannot circulate flow between faces.
-            See :mod:`contactplan.pushing.graph`.
-        max_contacts: face contacts a path may make (``"layered"``).
+        graph_layout: ``"tree"`` (default): one face vertex per contact history (the
+            faces touched before), reached and left through tries of region vertices,
+            so flows never merge and the relaxation cannot swap slider poses between
+            histories; ``"layered"``: the k-th contact of a path uses the k-th copy of
+            the face vertices, leaving a face through a copy of the regions per face
+            (acyclic, much smaller, looser); ``"exits"``: like layered without layers
+            (cyclic); ``"regions"``: the talk's layout, one non-collision vertex per
+            region and per pair of faces. See :mod:`contactplan.pushing.graph`.
+        max_contacts: face contacts a path may make (``"tree"`` and ``"layered"``); the
+            lower bound certifies plans with at most this many contacts. ``None``
+            (default): 3 for ``"layered"``; for ``"tree"`` the largest K ≤ 3 whose tree
+            has at most ``max_histories`` face histories (box: 3, T: 2).
+        max_histories: size limit of the automatic ``max_contacts`` of ``"tree"``.
+        route_slack: regions a pusher route of ``"tree"`` may have beyond the fewest
+            needed to go around the slider.
         workspace_m: side length of the square workspace centred at the origin (m).
         max_step_rotation_rad: largest slider rotation between two knots (rad, < π/2).
         max_step_translation_m: largest slider translation between two knots (m).
@@ -97,8 +105,10 @@ class PushingConfig:
     costs: CostConfig = field(default_factory=CostConfig)
     knots_face: int = 3
     free_steps: int = 2
-    graph_layout: str = "layered"
-    max_contacts: int = 3
+    graph_layout: str = "tree"
+    max_contacts: int | None = None
+    max_histories: int = 128
+    route_slack: int = 1
     workspace_m: float = 0.6
     max_step_rotation_rad: float = math.pi / 3
     max_step_translation_m: float = 0.2
@@ -110,13 +120,15 @@ class PushingConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1)):
+        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1), ("max_histories", 1), ("route_slack", 0)):
             value = getattr(self, name)
+            if name == "max_contacts" and value is None:
+                continue
             if not isinstance(value, int) or value < low:
                 raise InputError(f"PushingConfig.{name} must be an integer ≥ {low}; got {value!r}.")
-        if self.graph_layout not in ("regions", "exits", "layered"):
+        if self.graph_layout not in ("tree", "layered", "exits", "regions"):
             raise InputError(
-                f"PushingConfig.graph_layout must be one of regions, exits, layered; got {self.graph_layout!r}."
+                f"PushingConfig.graph_layout must be one of tree, layered, exits, regions; got {self.graph_layout!r}."
             )
         if not isinstance(self.num_paths, int) or self.num_paths < 1:
             raise InputError(f"PushingConfig.num_paths must be an integer ≥ 1; got {self.num_paths!r}.")

@@ -2,7 +2,7 @@
 
 Face-contact vertices f_i (one per face the pusher can touch) carry the SDP relaxation
 of their QCQP; non-collision vertices are convex programs and enter as they are. Edges
-impose continuity of the port (p, c, s, q). Two layouts of the non-collision part:
+impose continuity of the port (p, c, s, q). Four layouts of the non-collision part:
 
 ``"regions"`` (the talk): for each unordered pair of faces {i, j} a copy n^{ij}_k of
 every collision-free region R_k, with n_k ↔ n_l whenever R_k ∩ R_l ≠ ∅ and
@@ -13,10 +13,24 @@ more copy for the approach from the source and one for the retreat to the target
 leave that face for any other (f_i → n^{i}_{r(i)} … n^{i}_{r(j)} → f_j): each face
 vertex has N_F + 2 edges instead of 2 N_F + 2, so half as many copies of its SDP.
 
-``"layered"`` (default): ``"exits"`` in layers; the k-th contact of a path uses the
-k-th copy of the face vertices (k ≤ max_contacts, a face may be used again in a later
-layer). The graph is acyclic, so the relaxation cannot circulate flow between faces,
-which is where most of its slack came from; see benchmarks/RESULTS.md.
+``"layered"``: ``"exits"`` in layers; the k-th contact of a path uses the k-th copy
+of the face vertices (k ≤ max_contacts, a face may be used again in a later layer).
+The graph is acyclic, so the relaxation cannot circulate flow between faces.
+
+``"tree"`` (default): one face vertex per contact history h = (f_1, …, f_k), in a
+"going" variant (followed by another contact) and a "final" one (ends at the goal
+pose). The pusher reaches the first face, leaves a going vertex, and retreats from a
+final one through *tries* of region vertices: one vertex per route prefix
+(R_{r(f)}, …) of the region graph, routes at most ``route_slack`` regions longer than
+the shortest. Flows then only split and never merge (apart from the two routes
+around the slider to the same face), so no vertex mixes flows with different
+histories. In Drake's relaxation a vertex with several incoming and outgoing edges
+only conserves the *sum* of its per-edge copies, which lets a relaxed flow enter a
+face with one slider pose and leave it with another; on the tree that cannot happen,
+and the relaxation loses 2–10 % against the best path instead of 20–90 % (see
+benchmarks/RESULTS.md). Its size grows like F (F − 1)^(K−1), hence the automatic
+max_contacts of :func:`contact_budget`. A vertex of the tree imposes its program on
+its outgoing edge(s) only (:meth:`ConvexGraph.add_vertex`), once instead of twice.
 """
 
 from __future__ import annotations
@@ -50,6 +64,7 @@ class ModeGraph:
         relaxations: {face vertex name: Relaxation} (moment blocks for tightness).
         regions: collision-free regions (non-dimensional).
         build_time_s: time spent building and relaxing.
+        max_contacts: contacts a path may make (``"tree"`` and ``"layered"``).
     """
 
     graph: ConvexGraph
@@ -57,12 +72,14 @@ class ModeGraph:
     relaxations: dict[str, object] = field(default_factory=dict)
     regions: list[Region] = field(default_factory=list)
     build_time_s: float = 0.0
+    max_contacts: int = 0
 
     @property
     def size(self) -> dict[str, int]:
         size = dict(self.graph.size)
         size["psd_blocks"] = sum(r.num_psd_blocks for r in self.relaxations.values())
         size["relaxed_variables"] = sum(r.num_variables for r in self.relaxations.values())
+        size["max_contacts"] = self.max_contacts
         return size
 
 
@@ -120,6 +137,8 @@ class _Builder:
         self.mg.graph.add_point(SOURCE, src)
         self.mg.graph.add_point(TARGET, tgt)
         self.ports = {"start": src, "goal": tgt}
+        self.faces = [m for m in face_modes(problem) if m.face in self.region_of_face]
+        self._relaxed: dict[tuple[int, bool, bool], tuple] = {}
         self.start_equals_goal = bool(np.allclose(src[:4], tgt[:4], atol=1e-9))
         self.start_regions = [k for k, r in enumerate(self.regions) if r.contains(src[4:])]
         self.goal_regions = [k for k, r in enumerate(self.regions) if r.contains(tgt[4:])]
@@ -139,23 +158,31 @@ class _Builder:
 
         ``first``/``last`` fix the slider pose at the first/last knot to the start/goal.
         """
+        return [self.add_face(m, m.name + tag, first, last) for m in self.faces]
+
+    def add_face(self, base: FaceContactMode, name: str, first: bool, last: bool) -> FaceContactMode:
+        """A vertex ``name`` for the contact mode ``base``, its QCQP relaxed once per variant.
+
+        Vertices of the same face and the same fixed knots share one relaxed program;
+        the graph gives each vertex its own copy of the variables.
+        """
         from pydrake.solvers import MathematicalProgram
 
-        first_pose = tuple(self.ports["start"][:4]) if first else None
-        last_pose = tuple(self.ports["goal"][:4]) if last else None
-        faces = [
-            replace(m, name=m.name + tag, first_pose=first_pose, last_pose=last_pose)
-            for m in face_modes(self.problem)
-            if m.face in self.region_of_face
-        ]
-        for mode in faces:
+        key = (base.face, first, last)
+        if key not in self._relaxed:
+            first_pose = tuple(self.ports["start"][:4]) if first else None
+            last_pose = tuple(self.ports["goal"][:4]) if last else None
+            mode = replace(base, first_pose=first_pose, last_pose=last_pose)
             prog = MathematicalProgram()
             variables = mode.add_to(prog, redundant=True)
-            relaxation = relax(prog, mode.groups(variables), self.cfg.relaxation)
-            self.mg.graph.add_vertex(mode.name, VertexProgram(relaxation.program, mode.ports(variables), variables))
-            self.mg.modes[mode.name] = mode
-            self.mg.relaxations[mode.name] = relaxation
-        return faces
+            self._relaxed[key] = (mode, variables, relax(prog, mode.groups(variables), self.cfg.relaxation))
+        mode, variables, relaxation = self._relaxed[key]
+        mode = replace(mode, name=name)
+        vp = VertexProgram(relaxation.program, mode.ports(variables), variables)
+        self.mg.graph.add_vertex(name, vp, on_out_edges=self.cfg.graph_layout == "tree")
+        self.mg.modes[name] = mode
+        self.mg.relaxations[name] = relaxation
+        return mode
 
     def add_free(self, name: str, region: int, pose: str | None = None) -> str:
         """A non-collision vertex in ``region``; ``pose`` = "start"/"goal" fixes the slider."""
@@ -165,7 +192,7 @@ class _Builder:
         mode = NonCollisionMode(name, self.regions[region], self.cfg.free_steps, self.half_ws, self.cfg.costs, fixed)
         prog = MathematicalProgram()
         variables = mode.add_to(prog)
-        self.mg.graph.add_vertex(name, VertexProgram(prog, mode.ports(variables), variables))
+        self.mg.graph.add_vertex(name, VertexProgram(prog, mode.ports(variables), variables), on_out_edges=self.cfg.graph_layout == "tree")
         self.mg.modes[name] = mode
         return name
 
@@ -213,21 +240,128 @@ class _Builder:
                     g.add_edge(names[rf[fj.face]], fj.name)
 
 
+    def routes(self, start: int, slack: int) -> list[tuple[int, ...]]:
+        """Simple region paths from ``start`` at most ``slack`` regions longer than the shortest.
+
+        A path too long for its end region is too long for every extension of it
+        (shortest distances grow by at most one per region), so the search prunes there.
+        """
+        neighbours: dict[int, list[int]] = {k: [] for k in range(len(self.regions))}
+        for k, l in self.adjacency:
+            neighbours[k].append(l)
+            neighbours[l].append(k)
+        distance, frontier = {start: 1}, [start]
+        while frontier:
+            reached = []
+            for k in frontier:
+                for l in neighbours[k]:
+                    if l not in distance:
+                        distance[l] = distance[k] + 1
+                        reached.append(l)
+            frontier = reached
+        found, stack = [], [(start,)]
+        while stack:
+            path = stack.pop()
+            if len(path) > distance[path[-1]] + slack:
+                continue
+            found.append(path)
+            stack.extend(path + (l,) for l in neighbours[path[-1]] if l not in path)
+        return found
+
+    def trie(self, source: str, root: int, targets: set[int], tag: str, pose: str | None = None) -> dict[tuple[int, ...], str]:
+        """Region vertices for every route prefix from region ``root`` to a region of ``targets``.
+
+        ``source`` feeds the root; each route prefix has its own vertex, so flows only
+        split along the trie and never merge. Returns {route: vertex name}.
+        """
+        g = self.mg.graph
+        routes = self.routes(root, self.cfg.route_slack)
+        useful = {r[:n] for r in routes if r[-1] in targets for n in range(1, len(r) + 1)}
+        names: dict[tuple[int, ...], str] = {}
+        for route in sorted(useful, key=len):
+            names[route] = self.add_free(f"free_{tag}_r{'-'.join(map(str, route))}", route[-1], pose)
+            if len(route) == 1:
+                g.add_edge(source, names[route], port_u="state" if source == SOURCE else "last")
+            else:
+                g.add_edge(names[route[:-1]], names[route])
+        return names
+
+    def wire_tree(self, count: int) -> None:
+        """The ``"tree"`` layout: one vertex per contact history (see module docstring)."""
+        g, rf = self.mg.graph, self.region_of_face
+        face_regions = {rf[f.face] for f in self.faces}
+        approach: dict[tuple[int, ...], str] = {}
+        for k in self.start_regions:
+            approach |= self.trie(SOURCE, k, face_regions | set(self.goal_regions), f"start{k}", "start")
+        if self.start_equals_goal:
+            for route, name in approach.items():
+                if route[-1] in self.goal_regions:
+                    g.add_edge(name, TARGET, port_v="state")
+        for base in self.faces:
+            self.wire_history(base, (base.face,), approach, count)
+
+    def wire_history(self, base: FaceContactMode, history: tuple[int, ...], entries: dict, count: int) -> None:
+        """Vertices of face ``base`` after the faces ``history[:-1]``, entered from ``entries``.
+
+        ``entries`` maps routes to region vertices; those ending in front of the face lead
+        to it. The final variant ends at the goal and retreats through its own trie; the
+        other one leaves through a trie towards every other face and recurses.
+        """
+        g, rf = self.mg.graph, self.region_of_face
+        tag = "-".join(map(str, history))
+        first = len(history) == 1
+        variants = [self.add_face(base, f"face_{base.face}_t{tag}_last", first, True)]
+        if len(history) < count:
+            variants.append(self.add_face(base, f"face_{base.face}_t{tag}", first, False))
+        for route, name in entries.items():
+            if route[-1] == rf[base.face]:
+                for v in variants:
+                    g.add_edge(name, v.name)
+        retreat = self.trie(variants[0].name, rf[base.face], set(self.goal_regions), f"end_t{tag}", "goal")
+        for route, name in retreat.items():
+            if route[-1] in self.goal_regions:
+                g.add_edge(name, TARGET, port_v="state")
+        if len(variants) == 1:
+            return
+        others = {rf[f.face] for f in self.faces if f.face != base.face}
+        exits = self.trie(variants[1].name, rf[base.face], others, f"t{tag}")
+        for nxt in self.faces:
+            if nxt.face != base.face:
+                self.wire_history(nxt, history + (nxt.face,), exits, count)
+
+
+def face_histories(num_faces: int, contacts: int) -> int:
+    """Σ_{k=1..K} F (F − 1)^{k−1}: sequences of up to K contacts, no face twice in a row."""
+    return sum(num_faces * (num_faces - 1) ** (k - 1) for k in range(1, contacts + 1))
+
+
+def contact_budget(config, num_faces: int) -> int:
+    """The ``max_contacts`` in effect (see :class:`~contactplan.pushing.config.PushingConfig`)."""
+    if config.max_contacts is not None:
+        return config.max_contacts
+    if config.graph_layout != "tree":
+        return 3
+    fitting = [k for k in (1, 2, 3) if face_histories(num_faces, k) <= config.max_histories]
+    return max(fitting, default=1)
+
+
 def build_mode_graph(problem: PushingProblem) -> ModeGraph:
     """Build and relax every mode, then wire the graph (see module docstring)."""
     start_time = time.perf_counter()
     builder = _Builder(problem)
     layout = problem.config.graph_layout
+    count = contact_budget(problem.config, len(builder.faces))
     if layout == "layered":
         # The k-th contact is either followed by another one ("going", k < K) or is the
         # last one ("final": it ends at the goal pose); the first starts at the start pose.
-        count = problem.config.max_contacts
         going = [builder.add_faces(f"_c{k + 1}", first=k == 0) for k in range(count - 1)]
         final = [builder.add_faces(f"_c{k + 1}_last", first=k == 0, last=True) for k in range(count)]
         entering = [(going[k] if k < count - 1 else []) + final[k] for k in range(count)]
         builder.wire_region_ends(entering[0], [f for layer in final for f in layer])
         for k in range(count - 1):
             builder.wire_exits(going[k], entering[k + 1])
+    elif layout == "tree":
+        builder.wire_tree(count)
     else:
         faces = builder.add_faces()
         builder.wire_region_ends(faces, faces)
@@ -236,6 +370,7 @@ def build_mode_graph(problem: PushingProblem) -> ModeGraph:
         else:
             builder.wire_pairs(faces)
     mg = builder.mg
+    mg.max_contacts = count if layout in ("tree", "layered") else 0
     mg.build_time_s = time.perf_counter() - start_time
     log.info("graph built: %s in %.2f s", mg.size, mg.build_time_s)
     return mg

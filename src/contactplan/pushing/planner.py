@@ -70,7 +70,7 @@ class PushingPlanner:
         t_build = time.perf_counter() - t0
 
         log.info("[2/3] solving the GCS relaxation (%d vertices, %d edges)", mg.size["vertices"], mg.size["edges"])
-        relaxed = solve_relaxation(mg.graph, SOURCE, TARGET, cfg.solver)
+        relaxed = solve_relaxation(mg.graph, SOURCE, TARGET, cfg.solver, preprocessing=cfg.graph_layout != "tree")
         t_relax = time.perf_counter() - t0 - t_build
 
         attempts: list[dict] = []
