@@ -4,6 +4,12 @@ On a fixed mode sequence the planning problem is the chain of every mode's QCQP
 (bilinear dynamics, SO(2) constraints) joined by continuity of the ports. It is solved
 with SNOPT (IPOPT as fallback) from the first moments of the convex restriction on the
 same path, which is what makes a local solver reliable here.
+
+The restriction is loose where the relaxed (c, s) fall well inside the unit circle
+(c² + s² down to 0.05 at interior knots), and from such a start SNOPT may declare a
+feasible path infeasible within a few iterations; its verdict is therefore checked by
+the fallback, on a smaller iteration budget since most such paths are indeed
+infeasible.
 """
 
 from __future__ import annotations
@@ -60,18 +66,70 @@ def _named_values(mode, variables, get) -> dict[str, np.ndarray]:
     return {name: _evaluate(get, np.atleast_1d(getattr(variables, name))) for name in names}
 
 
-def _solvers(preferred: str):
-    from pydrake.solvers import IpoptSolver, SnoptSolver, SolverOptions
+IPOPT_FALLBACK_MAX_ITER = 500
+"""IPOPT iterations after SNOPT stopped without converging (iteration limit, numerical
+trouble). IPOPT's default of 3000 took up to 20 s on hopeless paths; this cap changed no
+plan on the public box and tee instances."""
+IPOPT_RECHECK_MAX_ITER = 200
+"""IPOPT iterations after SNOPT declared the path infeasible: where IPOPT then finds a
+plan it needs fewer, and a truly infeasible path costs at most ~0.5 s."""
 
-    snopt_options, ipopt_options = SolverOptions(), SolverOptions()
-    snopt_options.SetOption(SnoptSolver.id(), "Major feasibility tolerance", 1e-9)
-    snopt_options.SetOption(SnoptSolver.id(), "Major optimality tolerance", 1e-7)
-    ipopt_options.SetOption(IpoptSolver.id(), "tol", 1e-9)
-    ipopt_options.SetOption(IpoptSolver.id(), "print_level", 0)
-    order = [("snopt", SnoptSolver(), snopt_options), ("ipopt", IpoptSolver(), ipopt_options)]
+
+def _snopt_options():
+    """SNOPT options: tight tolerances, the plan must pass the checker."""
+    from pydrake.solvers import SnoptSolver, SolverOptions
+
+    options = SolverOptions()
+    options.SetOption(SnoptSolver.id(), "Major feasibility tolerance", 1e-9)
+    options.SetOption(SnoptSolver.id(), "Major optimality tolerance", 1e-7)
+    return options
+
+
+def _ipopt_options(max_iter: int | None):
+    """IPOPT options; ``max_iter`` None keeps IPOPT's own limit."""
+    from pydrake.solvers import IpoptSolver, SolverOptions
+
+    options = SolverOptions()
+    options.SetOption(IpoptSolver.id(), "tol", 1e-9)
+    options.SetOption(IpoptSolver.id(), "print_level", 0)
+    if max_iter is not None:
+        options.SetOption(IpoptSolver.id(), "max_iter", max_iter)
+    return options
+
+
+def _solvers(preferred: str):
+    """The available NLP solvers as (name, solver), ``preferred`` first."""
+    from pydrake.solvers import IpoptSolver, SnoptSolver
+
+    order = [("snopt", SnoptSolver()), ("ipopt", IpoptSolver())]
     if preferred == "ipopt":
         order.reverse()
-    return [(n, s, o) for n, s, o in order if s.available() and s.enabled()]
+    return [(n, s) for n, s in order if s.available() and s.enabled()]
+
+
+def _options(name: str, previous_status: str | None):
+    """Options of solver ``name``, given the status of the solver tried before it (if any).
+
+    IPOPT as fallback gets a bounded iteration budget (see ``IPOPT_*_MAX_ITER``).
+    """
+    if name == "snopt":
+        return _snopt_options()
+    if previous_status is None:
+        return _ipopt_options(None)
+    recheck = previous_status == "InfeasibleConstraints"
+    return _ipopt_options(IPOPT_RECHECK_MAX_ITER if recheck else IPOPT_FALLBACK_MAX_ITER)
+
+
+def _solve(prog, preferred: str):
+    """Solve ``prog`` with each solver in turn until one converges; return (result, solver)."""
+    result, used, status = None, "", None
+    for used, solver in _solvers(preferred):
+        result = solver.Solve(prog, None, _options(used, status))
+        if result.is_success():
+            break
+        status = status_name(result)
+        log.debug("NLP: %s stopped with %s", used, status)
+    return result, used
 
 
 def polish(problem: PushingProblem, mg: ModeGraph, candidate: PathCandidate) -> PolishedPath:
@@ -98,11 +156,7 @@ def polish(problem: PushingProblem, mg: ModeGraph, candidate: PathCandidate) -> 
         prog.AddLinearEqualityConstraint(np.array([a - b for a, b in zip(left, right)]), np.zeros(len(left)))
 
     start = time.perf_counter()
-    result, used = None, ""
-    for used, solver, options in _solvers(problem.config.nlp_solver):
-        result = solver.Solve(prog, None, options)
-        if result.is_success() or status_name(result) == "InfeasibleConstraints":
-            break
+    result, used = _solve(prog, problem.config.nlp_solver)
     elapsed = time.perf_counter() - start
     status = status_name(result)
     if not result.is_success():
