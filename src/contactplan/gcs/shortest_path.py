@@ -156,12 +156,24 @@ def sample_paths(
 
 
 def restrict(graph: ConvexGraph, path: tuple[str, ...], choice: SolverChoice) -> PathCandidate:
-    """Solve the convex restriction of the graph problem to ``path``."""
+    """Solve the convex restriction of the graph problem to ``path``.
+
+    A numerical failure of Clarabel is retried with the solver settings of ``_CLARABEL_RETRIES``.
+    """
+    from pydrake.solvers import ClarabelSolver
+
     edges = [graph.edges[(a, b)] for a, b in zip(path, path[1:])]
     start = time.perf_counter()
-    result = graph.gcs.SolveConvexRestriction(edges, _options(choice))
+    retries = [{}] + ([settings for _, settings, _ in _CLARABEL_RETRIES if settings] if choice.name == "clarabel" else [])
+    for settings in retries:
+        options = _options(choice)
+        for key, value in settings.items():
+            options.solver_options.SetOption(ClarabelSolver.id(), key, value)
+        result = graph.gcs.SolveConvexRestriction(edges, options)
+        status = status_name(result)
+        if result.is_success() or status in ("InfeasibleConstraints", "InfeasibleOrUnbounded"):
+            break
     elapsed = time.perf_counter() - start
-    status = status_name(result)
     if not result.is_success():
         return PathCandidate(path, float("inf"), {}, status, elapsed)
     values = {name: graph.vertex_values(name, result) for name in path}

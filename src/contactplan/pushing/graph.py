@@ -192,7 +192,7 @@ class _Builder:
         mode = NonCollisionMode(name, self.regions[region], self.cfg.free_steps, self.half_ws, self.cfg.costs, fixed)
         prog = MathematicalProgram()
         variables = mode.add_to(prog)
-        self.mg.graph.add_vertex(name, VertexProgram(prog, mode.ports(variables), variables), on_out_edges=self.cfg.graph_layout == "tree")
+        self.mg.graph.add_vertex(name, VertexProgram(prog, mode.ports(variables), variables))
         self.mg.modes[name] = mode
         return name
 
