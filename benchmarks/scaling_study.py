@@ -103,6 +103,7 @@ def graph_counts(problem) -> dict:
         for endpoint in (u, v):
             if endpoint in degree:
                 degree[endpoint] += 1
+    copies = {f: mg.graph.program_copies(f) for f in mg.relaxations}
     face_edges = sum(1 for u, v in mg.graph.edges if u in degree or v in degree)
     return {
         "num_face_vertices": len(degree),
@@ -110,8 +111,8 @@ def graph_counts(problem) -> dict:
         "region_adjacent_pairs": len(region_adjacency(mg.regions)),
         "face_degree_mean": statistics.fmean(degree.values()) if degree else 0.0,
         "face_edges": face_edges,
-        "psd_block_copies": sum(mg.relaxations[f].num_psd_blocks * d for f, d in degree.items()),
-        "relaxed_variable_copies": sum(mg.relaxations[f].num_variables * d for f, d in degree.items()),
+        "psd_block_copies": sum(mg.relaxations[f].num_psd_blocks * n for f, n in copies.items()),
+        "relaxed_variable_copies": sum(mg.relaxations[f].num_variables * n for f, n in copies.items()),
         "graph_size": dict(mg.size),
     }
 
@@ -259,6 +260,16 @@ C(N_F, 2) copies that is O(N_F⁴) edges. Fitted edge exponent: {b['edges_vs_fac
 
 *SDP copies.* A face vertex has one edge from the approach copy, one to the retreat copy and
 two (in, out) to each of its N_F − 1 pair copies: degree 2·N_F (measured mean degree: {degree})."""
+    elif layout == "tree":
+        faces = ", ".join(f"{r['num_faces']}: {r['num_face_vertices']}" for r in rows)
+        counting = f"""*Counting the graph* (layout ``"tree"``). With K contacts there are
+Σ_k N_F (N_F − 1)^(k−1) contact histories (K = 2: N_F²), each with a final face vertex and,
+below K, a going one, so the face vertices grow like N_F^K (measured: {faces}); each carries its
+SDP on its single outgoing edge, so the PSD blocks solved grow the same way. Every going and
+final vertex also owns a trie of region vertices over the routes round the slider, and the
+routes multiply because the regions in front of the faces of a regular polygon overlap for all
+but nearly opposite faces (adjacent region pairs, measured: {adj}). Fitted exponents: vertices
+{b['vertices_vs_faces']:.2f}, edges {b['edges_vs_faces']:.2f}."""
     else:
         counting = f"""*Counting the graph* (layout ``"{layout}"``; the closed-form count of the ``"regions"``
 layout does not apply, so only measured numbers are used). Fitted exponents: vertices
@@ -272,8 +283,8 @@ those of all faces that are not nearly opposite, and every region copy carries t
 
 {counting}
 Drake's GCS relaxation imposes a vertex's constraints on the perspective copy of its
-variables on *every incident edge*, so the SDP actually solved contains Σ_f blocks_f · deg(f)
-PSD blocks — exponent {b['psd_block_copies_vs_faces']:.2f} in N_F — where the vertex-level count
+variables on *every incident edge* (a vertex of the tree: on its outgoing edges only), so the
+SDP actually solved contains Σ_f blocks_f · copies(f) PSD blocks — exponent {b['psd_block_copies_vs_faces']:.2f} in N_F — where the vertex-level count
 (``psd_blocks`` in ``Plan.stats``) has exponent {b['psd_blocks_vs_faces']:.2f}. The free-motion vertices
 and the edges add linear and second-order-cone constraints on top (edges: exponent
 {b['edges_vs_faces']:.2f}).

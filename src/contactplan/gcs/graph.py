@@ -170,6 +170,11 @@ class ConvexGraph:
         """Values of the program variables of vertex ``name`` in a GCS result."""
         return np.asarray(self.vertices[name].GetSolution(result), dtype=float)
 
+    def program_copies(self, name: str) -> int:
+        """Edges whose copy of x_v carries the program of vertex ``name`` in the relaxation."""
+        out_only = name in self._on_out_edges
+        return sum(u == name or (v == name and not out_only) for u, v in self.edges)
+
     @property
     def size(self) -> dict[str, int]:
         return {"vertices": len(self.vertices), "edges": len(self.edges)}
