@@ -158,3 +158,17 @@ def test_solver_failure_is_reported_not_raised(monkeypatch):
     entry = batch.plan_instance(inst, None, batch.PushingConfig(), None, False)
     assert not entry["success"] and entry["status"] == "NumericalError" and "clarabel" in entry["error"]
     assert entry["plan"] is None
+
+
+def test_parallel_rounding_gives_the_serial_plan():
+    from contactplan.pushing.config import PushingConfig
+
+    plans = [
+        PushingPlanner().plan(
+            PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=PushingConfig(rounding_threads=n))
+        )
+        for n in (1, 2)
+    ]
+    assert plans[0].modes == plans[1].modes
+    assert plans[0].cost == pytest.approx(plans[1].cost, rel=1e-6)
+    assert all(check_plan(p.document) == [] for p in plans)

@@ -112,7 +112,9 @@ class FreeVariables:
     t: np.ndarray
 
     def flat(self) -> np.ndarray:
-        return np.concatenate([self.p, [self.c, self.s], self.q.ravel(), self.t])
+        """The decision variables (a fixed pose holds numbers and is skipped)."""
+        every = np.concatenate([self.p, [self.c, self.s], self.q.ravel(), self.t])
+        return np.array([v for v in every if _is_variable(v)], dtype=object)
 
 
 @dataclass(frozen=True)
@@ -303,15 +305,16 @@ class NonCollisionMode:
         from pydrake.solvers import LorentzConeConstraint, RotatedLorentzConeConstraint
 
         K = self.num_knots
-        p = prog.NewContinuousVariables(2, f"{self.name}_p")
-        c, s = prog.NewContinuousVariables(2, f"{self.name}_cs")
         q = prog.NewContinuousVariables(K, 2, f"{self.name}_q")
         t = prog.NewContinuousVariables(K - 2, f"{self.name}_t")
         W = self.half_workspace
         if self.fixed_pose is not None:
-            pose = np.asarray(self.fixed_pose, dtype=float)
-            prog.AddLinearEqualityConstraint(np.eye(4), pose, np.array([p[0], p[1], c, s]))
+            # A known pose enters as numbers: no variables, no equality rows per copy.
+            p = np.array(self.fixed_pose[:2], dtype=float)
+            c, s = float(self.fixed_pose[2]), float(self.fixed_pose[3])
         else:
+            p = prog.NewContinuousVariables(2, f"{self.name}_p")
+            c, s = prog.NewContinuousVariables(2, f"{self.name}_cs")
             prog.AddBoundingBoxConstraint(-W, W, p)
             prog.AddBoundingBoxConstraint(-1.0, 1.0, np.array([c, s]))
             # c² + s² ≤ 1 as the cone ‖(c, s)‖ ≤ 1.

@@ -23,7 +23,7 @@ from contactplan.pushing.checker import check_plan
 from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_mode_graph
 from contactplan.pushing.plan import Plan, physical_knots, problem_header
 from contactplan.pushing.problem import PushingProblem
-from contactplan.pushing.rounding import polish
+from contactplan.pushing.rounding import polish_all
 from contactplan.relax.tightness import moment_eigenvalue_ratios, quadratic_equality_violations
 
 log = logging.getLogger(__name__)
@@ -116,28 +116,36 @@ class PushingPlanner:
         return plan
 
     def _round(self, problem, mg, lower_bound, paths, attempts, best):
-        """Restrict, polish and check each path; return the best (candidate, polished, document)."""
+        """Restrict, polish and check each path; return the best (candidate, polished, document).
+
+        The restriction cost bounds a path's polished cost from below, so paths whose
+        restriction is no cheaper than the best plan so far are not polished.
+        """
         cfg = problem.config
         candidates = sorted((restrict(mg.graph, p, cfg.solver) for p in paths), key=lambda c: c.cost)
+        bound = best[1].cost if best is not None else float("inf")
+        hopeful = [c for c in candidates if np.isfinite(c.cost) and c.cost < bound]
+        polished = dict(zip((c.vertices for c in hopeful), polish_all(problem, mg, hopeful, bound)))
+        records = {}
         for candidate in candidates:
-            attempt = {"path": list(candidate.vertices), "restriction": candidate.status}
+            attempt = records[candidate.vertices] = {"path": list(candidate.vertices), "restriction": candidate.status}
             attempts.append(attempt)
-            if not np.isfinite(candidate.cost):
-                continue
-            attempt["restriction_cost"] = candidate.cost
-            if best is not None and candidate.cost >= best[1].cost:
-                continue  # the restriction bounds the polished cost from below
-            polished = polish(problem, mg, candidate)
-            attempt.update(nlp=f"{polished.solver}:{polished.status}", nlp_cost=polished.cost)
-            if not polished.success or (best is not None and polished.cost >= best[1].cost):
-                continue
-            document = self._document(problem, mg, lower_bound, polished)
+            if np.isfinite(candidate.cost):
+                attempt["restriction_cost"] = candidate.cost
+            result = polished.get(candidate.vertices)
+            if result is not None and result.status != "NotSolved":
+                attempt.update(nlp=f"{result.solver}:{result.status}", nlp_cost=result.cost)
+        for candidate in sorted(hopeful, key=lambda c: polished[c.vertices].cost):
+            result = polished[candidate.vertices]
+            if not result.success or (best is not None and result.cost >= best[1].cost):
+                break
+            document = self._document(problem, mg, lower_bound, result)
             violations = check_plan(document)
-            attempt["checker_violations"] = len(violations)
+            records[candidate.vertices]["checker_violations"] = len(violations)
             if violations:
                 log.warning("path %s: plan fails the checker (%s)", candidate.vertices, violations[0].message)
                 continue
-            best = (candidate, polished, document)
+            return candidate, result, document
         return best
 
     @staticmethod

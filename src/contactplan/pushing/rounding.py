@@ -120,20 +120,18 @@ def _options(name: str, previous_status: str | None):
     return _ipopt_options(IPOPT_RECHECK_MAX_ITER if recheck else IPOPT_FALLBACK_MAX_ITER)
 
 
-def _solve(prog, preferred: str):
-    """Solve ``prog`` with each solver in turn until one converges; return (result, solver)."""
-    result, used, status = None, "", None
-    for used, solver in _solvers(preferred):
-        result = solver.Solve(prog, None, _options(used, status))
-        if result.is_success():
-            break
-        status = status_name(result)
-        log.debug("NLP: %s stopped with %s", used, status)
-    return result, used
+@dataclass
+class _Nlp:
+    """The original program on one path, with its variables per mode."""
+
+    path: tuple[str, ...]
+    prog: object
+    handles: dict
+    restriction_cost: float
 
 
-def polish(problem: PushingProblem, mg: ModeGraph, candidate: PathCandidate) -> PolishedPath:
-    """Solve the original program on ``candidate.vertices`` from the restriction's values."""
+def _program(problem: PushingProblem, mg: ModeGraph, candidate: PathCandidate) -> _Nlp:
+    """The chain of the path's mode QCQPs, warm-started from the restriction's values."""
     from pydrake.solvers import MathematicalProgram
 
     path = candidate.vertices
@@ -154,13 +152,63 @@ def polish(problem: PushingProblem, mg: ModeGraph, candidate: PathCandidate) -> 
         left = ends[u] if u == SOURCE else mg.modes[u].ports(handles[u])["last"]
         right = ends[v] if v == TARGET else mg.modes[v].ports(handles[v])["first"]
         prog.AddLinearEqualityConstraint(np.array([a - b for a, b in zip(left, right)]), np.zeros(len(left)))
+    return _Nlp(path, prog, handles, candidate.cost)
 
-    start = time.perf_counter()
-    result, used = _solve(prog, problem.config.nlp_solver)
-    elapsed = time.perf_counter() - start
+
+def _solve_all(nlps: list[_Nlp], solver_name: str, options: list, threads: int) -> list:
+    """Solve every program with one solver, ``threads`` at a time (Drake's SolveInParallel)."""
+    from pydrake.common import Parallelism
+    from pydrake.solvers import IpoptSolver, SnoptSolver, SolveInParallel
+
+    solver_id = {"snopt": SnoptSolver.id(), "ipopt": IpoptSolver.id()}[solver_name]
+    return SolveInParallel(
+        [n.prog for n in nlps],
+        [n.prog.initial_guess() for n in nlps],
+        options,
+        [solver_id] * len(nlps),
+        Parallelism(max(1, threads)),
+        True,
+    )
+
+
+def polish_all(
+    problem: PushingProblem, mg: ModeGraph, candidates: list[PathCandidate], bound: float = float("inf")
+) -> list[PolishedPath]:
+    """Solve the original program on each candidate path, warm-started from its restriction.
+
+    The preferred solver runs on every path, ``config.rounding_threads`` at a time; the
+    other one then retries the paths it did not converge on, but only those whose
+    restriction cost (a lower bound on the path's cost) is below ``bound`` and below the
+    best cost found so far. Returns one :class:`PolishedPath` per candidate, in order.
+    """
+    cfg = problem.config
+    nlps = [_program(problem, mg, c) for c in candidates]
+    results: list = [None] * len(nlps)
+    used: list[str] = [""] * len(nlps)
+    elapsed = [0.0] * len(nlps)
+    previous: list[str | None] = [None] * len(nlps)
+    for name, _ in _solvers(cfg.nlp_solver):
+        best = min([bound] + [r.get_optimal_cost() for r in results if r is not None and r.is_success()])
+        todo = [k for k, r in enumerate(results) if (r is None or not r.is_success()) and nlps[k].restriction_cost < best]
+        if not todo:
+            break
+        start = time.perf_counter()
+        solved = _solve_all([nlps[k] for k in todo], name, [_options(name, previous[k]) for k in todo], cfg.rounding_threads)
+        share = (time.perf_counter() - start) / len(todo)
+        for k, result in zip(todo, solved):
+            results[k], used[k], previous[k] = result, name, status_name(result)
+            elapsed[k] += share
+            if not result.is_success():
+                log.debug("NLP: %s stopped with %s on %s", name, previous[k], nlps[k].path)
+    return [_polished(mg, n, r, u, t) for n, r, u, t in zip(nlps, results, used, elapsed)]
+
+
+def _polished(mg: ModeGraph, nlp: _Nlp, result, used: str, elapsed: float) -> PolishedPath:
+    if result is None:
+        return PolishedPath(nlp.path, False, float("inf"), "NotSolved", used, {}, elapsed)
     status = status_name(result)
     if not result.is_success():
-        log.info("NLP on path %s failed (%s %s)", path, used, status)
-        return PolishedPath(path, False, float("inf"), status, used, {}, elapsed)
-    values = {name: _named_values(mg.modes[name], handles[name], result.GetSolution) for name in handles}
-    return PolishedPath(path, True, float(result.get_optimal_cost()), status, used, values, elapsed)
+        log.info("NLP on path %s failed (%s %s)", nlp.path, used, status)
+        return PolishedPath(nlp.path, False, float("inf"), status, used, {}, elapsed)
+    values = {name: _named_values(mg.modes[name], h, result.GetSolution) for name, h in nlp.handles.items()}
+    return PolishedPath(nlp.path, True, float(result.get_optimal_cost()), status, used, values, elapsed)
