@@ -109,6 +109,7 @@ def test_cli_push_writes_plan_figure_and_animation(tmp_path, capsys):
         (["--slider", "box", "--start", "nan,0,0"], "NaN"),
         (["--slider", "box", "--start", "-0.2,0,0"], "overlaps"),
         (["--slider", "box"], "--start X,Y,THETA is required"),
+        (["--slider", "box", "--start", "0.1,0,0", "--max-contacts", "0"], "max_contacts must be an integer ≥ 1"),
     ],
 )
 def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message):
