@@ -70,3 +70,19 @@ def test_programs_on_outgoing_edges_keep_the_optimum():
     assert relaxed.lower_bound == pytest.approx(7.5, abs=1e-4)
     assert restrict(g, ("s", "B1", "B2", "t"), SolverChoice()).cost == pytest.approx(7.5, abs=1e-5)
     assert restrict(g, ("s", "A", "t"), SolverChoice()).cost == pytest.approx(10.0, abs=1e-5)
+
+
+def test_forbidden_vertex_moves_the_flow_until_allowed_again():
+    g = ConvexGraph()
+    g.add_point("s", [0.0])
+    g.add_point("t", [3.0])
+    for name, c in (("A", 1.0), ("B1", 1.5), ("B2", 1.5)):
+        g.add_vertex(name, segment(c))
+    for u, v in (("s", "A"), ("A", "t"), ("s", "B1"), ("B1", "B2"), ("B2", "t")):
+        g.add_edge(u, v, port_u="state" if u == "s" else "last", port_v="state" if v == "t" else "first")
+    g.forbid_entering("B2")
+    relaxed = solve_relaxation(g, "s", "t", SolverChoice())
+    assert relaxed.lower_bound == pytest.approx(10.0, abs=1e-4)
+    assert sample_paths(g, "s", "t", relaxed, 3) == [("s", "A", "t")]
+    g.allow_all()
+    assert solve_relaxation(g, "s", "t", SolverChoice()).lower_bound <= 7.5 + 1e-5

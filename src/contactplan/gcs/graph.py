@@ -170,6 +170,17 @@ class ConvexGraph:
         """Values of the program variables of vertex ``name`` in a GCS result."""
         return np.asarray(self.vertices[name].GetSolution(result), dtype=float)
 
+    def forbid_entering(self, name: str) -> None:
+        """Fix φ_e = 0 on every edge into vertex ``name`` (until :meth:`allow_all`)."""
+        for (u, v), edge in self.edges.items():
+            if v == name:
+                edge.AddPhiConstraint(False)
+
+    def allow_all(self) -> None:
+        """Remove every φ constraint set by :meth:`forbid_entering`."""
+        for edge in self.edges.values():
+            edge.ClearPhiConstraints()
+
     def program_copies(self, name: str) -> int:
         """Edges whose copy of x_v carries the program of vertex ``name`` in the relaxation."""
         out_only = name in self._on_out_edges

@@ -98,6 +98,8 @@ class PushingConfig:
         num_paths: candidate paths drawn from the relaxed flows and rounded.
         nlp_solver: ``"snopt"`` (default) or ``"ipopt"`` for the final local polish.
         rounding_threads: local NLPs solved at the same time (Drake's SolveInParallel).
+        exclusion_rounds: when no sampled path rounds to a valid plan, times the
+            relaxation is solved again without the last contacts of the paths tried.
         pusher_speed_mps: nominal pusher speed used to time the knots (m/s).
         seed: seed of the randomized path sampling.
     """
@@ -118,11 +120,12 @@ class PushingConfig:
     num_paths: int = 5
     nlp_solver: str = "snopt"
     rounding_threads: int = 2
+    exclusion_rounds: int = 3
     pusher_speed_mps: float = 0.1
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1), ("max_histories", 1), ("route_slack", 0), ("rounding_threads", 1)):
+        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1), ("max_histories", 1), ("route_slack", 0), ("rounding_threads", 1), ("exclusion_rounds", 0)):
             value = getattr(self, name)
             if name == "max_contacts" and value is None:
                 continue

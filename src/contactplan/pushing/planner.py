@@ -17,7 +17,7 @@ from dataclasses import asdict
 
 import numpy as np
 
-from contactplan.errors import SolverError
+from contactplan.errors import InfeasibleProblemError, SolverError
 from contactplan.gcs.shortest_path import restrict, sample_paths, solve_relaxation
 from contactplan.pushing.checker import check_plan
 from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_mode_graph
@@ -76,13 +76,20 @@ class PushingPlanner:
         attempts: list[dict] = []
         best = None
         tried: set[tuple[str, ...]] = set()
-        for round_index, budget in enumerate((cfg.num_paths, 4 * cfg.num_paths)):
+        flows = relaxed
+        budgets = [cfg.num_paths, 4 * cfg.num_paths] + [cfg.num_paths] * cfg.exclusion_rounds
+        for round_index, budget in enumerate(budgets):
+            if round_index >= 2:
+                flows = self._exclude_failed(problem, mg, tried, round_index - 1)
+                if flows is None:
+                    break
             log.info("[3/3] rounding: sampling up to %d paths (round %d)", budget, round_index + 1)
-            paths = [p for p in sample_paths(mg.graph, SOURCE, TARGET, relaxed, budget, cfg.seed + round_index) if p not in tried]
+            paths = [p for p in sample_paths(mg.graph, SOURCE, TARGET, flows, budget, cfg.seed + round_index) if p not in tried]
             tried.update(paths)
             best = self._round(problem, mg, relaxed.lower_bound, paths, attempts, best)
             if best is not None:
                 break
+        mg.graph.allow_all()
         t_round = time.perf_counter() - t0 - t_build - t_relax
         if best is None:
             outcomes = Counter(a.get("nlp", f"restriction:{a['restriction']}") for a in attempts)
@@ -114,6 +121,27 @@ class PushingPlanner:
             [m for m in plan.modes if m.startswith("face")],
         )
         return plan
+
+    @staticmethod
+    def _exclude_failed(problem, mg, tried, count):
+        """Relaxed flows with the last contact of every path tried so far forbidden.
+
+        When no sampled path rounds to a valid plan (the SDP can accept a mode sequence
+        the original problem cannot do), the relaxation is solved again without the
+        face vertices those paths ended their pushing in, so that the flows move to
+        other contact sequences. The lower bound of the plan stays the first one.
+        Returns None if the relaxation without them fails.
+        """
+        for path in tried:
+            last = [name for name in path if name.startswith("face_")][-1:]
+            for name in last:
+                mg.graph.forbid_entering(name)
+        log.info("[3/3] rounding: relaxation without the %d contact sequences tried (exclusion %d)", len(tried), count)
+        try:
+            return solve_relaxation(mg.graph, SOURCE, TARGET, problem.config.solver, preprocessing=False)
+        except (InfeasibleProblemError, SolverError) as exc:
+            log.warning("no relaxation left after excluding the paths tried: %s", exc)
+            return None
 
     def _round(self, problem, mg, lower_bound, paths, attempts, best):
         """Restrict, polish and check each path; return the best (candidate, polished, document).
