@@ -57,3 +57,13 @@ def test_bad_contact_budget_is_rejected(value):
 
     with pytest.raises(InputError, match="max_contacts"):
         PushingConfig(max_contacts=value)
+
+
+def test_start_at_the_goal_needs_no_contact():
+    from contactplan.pushing.checker import check_plan
+    from contactplan.pushing.planner import PushingPlanner
+
+    plan = PushingPlanner().plan(PushingProblem(standard_slider("box"), [0.05, 0, 0], [0.05, 0, 0]))
+    assert not any(m.startswith("face_") for m in plan.modes)
+    assert plan.cost == pytest.approx(plan.lower_bound, rel=1e-4)
+    assert check_plan(plan.document) == []
