@@ -19,19 +19,21 @@ def segment(fixed_cost: float) -> VertexProgram:
     return VertexProgram(prog, {"first": np.array([x[0]]), "last": np.array([x[1]])})
 
 
-def test_known_shortest_path():
-    # source 0 -> target 3. Through A: one move of 3, cost 9 + 1 = 10.
-    # Through B1, B2: two moves of 1.5, cost 2·(2.25 + 1.5) = 7.5 (optimal).
+def two_routes(on_out_edges: bool = False) -> ConvexGraph:
+    """Source 0 -> target 3. Through A: one move of 3, cost 9 + 1 = 10.
+    Through B1, B2: two moves of 1.5, cost 2·(2.25 + 1.5) = 7.5 (optimal)."""
     g = ConvexGraph()
     g.add_point("s", [0.0])
     g.add_point("t", [3.0])
     for name, c in (("A", 1.0), ("B1", 1.5), ("B2", 1.5)):
-        g.add_vertex(name, segment(c))
-    g.add_edge("s", "A", port_u="state")
-    g.add_edge("A", "t", port_v="state")
-    g.add_edge("s", "B1", port_u="state")
-    g.add_edge("B1", "B2")
-    g.add_edge("B2", "t", port_v="state")
+        g.add_vertex(name, segment(c), on_out_edges=on_out_edges)
+    for u, v in (("s", "A"), ("A", "t"), ("s", "B1"), ("B1", "B2"), ("B2", "t")):
+        g.add_edge(u, v, port_u="state" if u == "s" else "last", port_v="state" if v == "t" else "first")
+    return g
+
+
+def test_known_shortest_path():
+    g = two_routes()
     relaxed = solve_relaxation(g, "s", "t", SolverChoice())
     assert relaxed.lower_bound <= 7.5 + 1e-5
     paths = sample_paths(g, "s", "t", relaxed, 3)
@@ -59,13 +61,7 @@ def test_unreachable_target_is_reported():
 def test_programs_on_outgoing_edges_keep_the_optimum():
     # Same graph, every vertex program imposed on its outgoing edge only: the paths
     # cost the same and the relaxation still bounds them from below.
-    g = ConvexGraph()
-    g.add_point("s", [0.0])
-    g.add_point("t", [3.0])
-    for name, c in (("A", 1.0), ("B1", 1.5), ("B2", 1.5)):
-        g.add_vertex(name, segment(c), on_out_edges=True)
-    for u, v in (("s", "A"), ("A", "t"), ("s", "B1"), ("B1", "B2"), ("B2", "t")):
-        g.add_edge(u, v, port_u="state" if u == "s" else "last", port_v="state" if v == "t" else "first")
+    g = two_routes(on_out_edges=True)
     relaxed = solve_relaxation(g, "s", "t", SolverChoice(), preprocessing=False)
     assert relaxed.lower_bound == pytest.approx(7.5, abs=1e-4)
     assert restrict(g, ("s", "B1", "B2", "t"), SolverChoice()).cost == pytest.approx(7.5, abs=1e-5)
@@ -73,13 +69,7 @@ def test_programs_on_outgoing_edges_keep_the_optimum():
 
 
 def test_forbidden_vertex_moves_the_flow_until_allowed_again():
-    g = ConvexGraph()
-    g.add_point("s", [0.0])
-    g.add_point("t", [3.0])
-    for name, c in (("A", 1.0), ("B1", 1.5), ("B2", 1.5)):
-        g.add_vertex(name, segment(c))
-    for u, v in (("s", "A"), ("A", "t"), ("s", "B1"), ("B1", "B2"), ("B2", "t")):
-        g.add_edge(u, v, port_u="state" if u == "s" else "last", port_v="state" if v == "t" else "first")
+    g = two_routes()
     g.forbid_entering("B2")
     relaxed = solve_relaxation(g, "s", "t", SolverChoice())
     assert relaxed.lower_bound == pytest.approx(10.0, abs=1e-4)
