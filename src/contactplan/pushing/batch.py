@@ -21,7 +21,7 @@ import resource
 import time
 import traceback
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from contactplan.errors import ContactPlanError, InfeasibleProblemError, InputError, SolverError
@@ -178,6 +178,10 @@ def run_batch(
     """
     from tqdm import tqdm
 
+    threads = max(1, (os.cpu_count() or 1) // max(1, workers))
+    if config.rounding_threads > threads:
+        log.info("%d workers: rounding with %d thread(s) each instead of %d", workers, threads, config.rounding_threads)
+        config = replace(config, rounding_threads=threads)
     descriptions, instances = load_instances(path)
     if sliders:
         instances = [i for i in instances if i.slider_name in sliders]
