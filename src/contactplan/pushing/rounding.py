@@ -176,30 +176,38 @@ def polish_all(
 ) -> list[PolishedPath]:
     """Solve the original program on each candidate path, warm-started from its restriction.
 
-    The preferred solver runs on every path, ``config.rounding_threads`` at a time; the
-    other one then retries the paths it did not converge on, but only those whose
-    restriction cost (a lower bound on the path's cost) is below ``bound`` and below the
-    best cost found so far. Returns one :class:`PolishedPath` per candidate, in order.
+    Paths go cheapest restriction first, ``config.rounding_threads`` at a time, and a path
+    is only solved while its restriction cost (a lower bound on its cost) is below ``bound``
+    and below the best cost found so far. The preferred solver runs first; the other one
+    then retries, under the same rule, the paths the first did not converge on. Returns
+    one :class:`PolishedPath` per candidate, in order.
     """
     cfg = problem.config
     nlps = [_program(problem, mg, c) for c in candidates]
     results: list = [None] * len(nlps)
     used: list[str] = [""] * len(nlps)
     elapsed = [0.0] * len(nlps)
-    previous: list[str | None] = [None] * len(nlps)
-    for name, _ in _solvers(cfg.nlp_solver):
-        best = min([bound] + [r.get_optimal_cost() for r in results if r is not None and r.is_success()])
-        todo = [k for k, r in enumerate(results) if (r is None or not r.is_success()) and nlps[k].restriction_cost < best]
-        if not todo:
-            break
-        start = time.perf_counter()
-        solved = _solve_all([nlps[k] for k in todo], name, [_options(name, previous[k]) for k in todo], cfg.rounding_threads)
-        share = (time.perf_counter() - start) / len(todo)
-        for k, result in zip(todo, solved):
-            results[k], used[k], previous[k] = result, name, status_name(result)
-            elapsed[k] += share
-            if not result.is_success():
-                log.debug("NLP: %s stopped with %s on %s", name, previous[k], nlps[k].path)
+    order = sorted(range(len(nlps)), key=lambda k: nlps[k].restriction_cost)
+    for stage, (name, _) in enumerate(_solvers(cfg.nlp_solver)):
+        if stage == 0:
+            pending = list(order)
+        else:
+            pending = [k for k in order if results[k] is not None and not results[k].is_success()]
+        while pending:
+            best = min([bound] + [r.get_optimal_cost() for r in results if r is not None and r.is_success()])
+            batch = [k for k in pending if nlps[k].restriction_cost < best][: cfg.rounding_threads]
+            if not batch:
+                break
+            options = [_options(name, None if results[k] is None else status_name(results[k])) for k in batch]
+            start = time.perf_counter()
+            solved = _solve_all([nlps[k] for k in batch], name, options, cfg.rounding_threads)
+            share = (time.perf_counter() - start) / len(batch)
+            for k, result in zip(batch, solved):
+                results[k], used[k] = result, name
+                elapsed[k] += share
+                if not result.is_success():
+                    log.debug("NLP: %s stopped with %s on %s", name, status_name(result), nlps[k].path)
+            pending = [k for k in pending if k not in batch]
     return [_polished(mg, n, r, u, t) for n, r, u, t in zip(nlps, results, used, elapsed)]
 
 
