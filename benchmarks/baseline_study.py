@@ -47,7 +47,7 @@ from pathlib import Path
 import numpy as np
 
 from contactplan.pushing.metrics import fair_cost
-from runinfo import Checkpoint, source_drift, planner_config, config_record, source_fingerprint, run_meta
+from runinfo import Checkpoint, config_record, finish, planner_config, run_meta, save_figure, source_drift, source_fingerprint
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_INSTANCES = HERE.parent.parent / "shared" / "instances" / "pushing_public.json"
@@ -237,9 +237,7 @@ def plot(entries: list[dict], rows: list[dict], path: Path) -> None:
     axes[2].legend()
     for ax in axes:
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def write_csv(path: Path, entries: list[dict]) -> None:
@@ -345,10 +343,7 @@ def main(argv: list[str] | None = None) -> int:
         + table + notes
     )
     plot(entries, rows, stem.with_suffix(".png"))
-    partial.close()
-    log.info("results in %s.{json,csv,md,png}", stem)
-    print(table)
-    return 0
+    return finish(partial, stem, table)
 
 
 if __name__ == "__main__":

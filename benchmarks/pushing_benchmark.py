@@ -25,7 +25,7 @@ import statistics
 import time
 from pathlib import Path
 
-from runinfo import planner_config
+from runinfo import planner_config, save_figure
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_INSTANCES = HERE.parent.parent / "shared" / "instances" / "pushing_public.json"
@@ -95,9 +95,7 @@ def plot(entries: list[dict], path: Path) -> None:
     axes[1].set_title("(cost − lower bound) / lower bound")
     for ax in axes:
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv: list[str] | None = None) -> int:

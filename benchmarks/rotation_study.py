@@ -42,7 +42,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runinfo import Checkpoint, setup_run, source_drift, planner_config, config_record, source_fingerprint, run_meta
+from runinfo import Checkpoint, config_record, finish, planner_config, run_meta, save_figure, setup_run, source_drift, source_fingerprint
 
 HERE = Path(__file__).resolve().parent
 TRANSLATIONS = ((0.0, 0.0), (-0.1, 0.05), (0.1, -0.1), (0.05, 0.12))
@@ -213,9 +213,7 @@ def plot(entries: list[dict], rows: list[dict], path: Path) -> None:
     axes[1].legend(fontsize=8)
     for ax in axes:
         ax.grid(alpha=0.3, which="both")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -287,10 +285,7 @@ def main(argv: list[str] | None = None) -> int:
         + "\n"
     )
     plot(entries, rows, stem.with_suffix(".png"))
-    partial.close()
-    log.info("results in %s.{json,csv,md,png}", stem)
-    print(table)
-    return 0
+    return finish(partial, stem, table)
 
 
 if __name__ == "__main__":

@@ -116,3 +116,20 @@ class Checkpoint:
 
     def close(self) -> None:
         self.path.unlink(missing_ok=True)
+
+
+def finish(partial: Checkpoint, stem: Path, table: str) -> int:
+    """End a study: drop its checkpoint, say where the results are, print the table (exit code 0)."""
+    partial.close()
+    logging.getLogger(__name__).info("results in %s.{json,csv,md,png}", stem)
+    sys.stdout.write(table + "\n")
+    return 0
+
+
+def save_figure(fig, path: Path) -> None:
+    """Write a study's figure (tight layout, 110 dpi) and release it."""
+    import matplotlib.pyplot as plt
+
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runinfo import Checkpoint, setup_run, source_drift, planner_config, config_record, source_fingerprint, run_meta
+from runinfo import Checkpoint, config_record, finish, planner_config, run_meta, save_figure, setup_run, source_drift, source_fingerprint
 
 HERE = Path(__file__).resolve().parent
 BOX_AREA_M2 = 0.04
@@ -332,9 +332,7 @@ def plot(entries: list[dict], fit: dict, path: Path) -> None:
         ax.legend(fontsize=8)
     axes[0].set_title("stage times vs N_F (fit a·N_F^b)")
     axes[1].set_title("graph and SDP size vs N_F")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    save_figure(fig, path)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -412,10 +410,7 @@ def main(argv: list[str] | None = None) -> int:
         "over the successful runs.\n\n" + table + explanation(rows, fit, config["graph_layout"])
     )
     plot(entries, fit, stem.with_suffix(".png"))
-    partial.close()
-    log.info("results in %s.{json,csv,md,png}", stem)
-    print(table)
-    return 0
+    return finish(partial, stem, table)
 
 
 if __name__ == "__main__":
