@@ -99,6 +99,33 @@ _CLARABEL_RETRIES = (
 )
 
 
+_INFEASIBLE = ("InfeasibleConstraints", "InfeasibleOrUnbounded")
+
+
+def _solve_with_retries(choice: SolverChoice, solve, preprocessing: bool = True):
+    """``solve(options)`` with the default settings, then with each of ``_CLARABEL_RETRIES``
+    (Clarabel only) until it succeeds or proves infeasibility; returns (result, status, attempts).
+
+    Without ``preprocessing`` the retry that only drops Drake's preprocessing is skipped.
+    """
+    from pydrake.solvers import ClarabelSolver
+
+    retries = [("default settings", {}, True)] + (list(_CLARABEL_RETRIES) if choice.name == "clarabel" else [])
+    if not preprocessing:
+        retries = [r for r in retries if r[2]]
+    for label, settings, preprocess in retries:
+        options = _options(choice)
+        options.preprocessing = preprocess and preprocessing
+        for key, value in settings.items():
+            options.solver_options.SetOption(ClarabelSolver.id(), key, value)
+        result = solve(options)
+        status = status_name(result)
+        if result.is_success() or status in _INFEASIBLE:
+            break
+        log.info("%s stopped with %s%s under %s", choice.name, status, _solver_status(result), label)
+    return result, status, len(retries)
+
+
 def solve_relaxation(
     graph: ConvexGraph, source: str, target: str, choice: SolverChoice, preprocessing: bool = True
 ) -> RelaxedSolution:
@@ -113,32 +140,20 @@ def solve_relaxation(
             goal cannot be reached).
         SolverError: the conic solver failed numerically on every retry.
     """
-    from pydrake.solvers import ClarabelSolver
-
     start = time.perf_counter()
-    retries = [("default settings", {}, True)] + (list(_CLARABEL_RETRIES) if choice.name == "clarabel" else [])
-    if not preprocessing:
-        retries = [r for r in retries if r[2]]  # dropping preprocessing changes nothing here
-    for label, settings, preprocess in retries:
-        options = _options(choice)
-        options.preprocessing = preprocess and preprocessing
-        for key, value in settings.items():
-            options.solver_options.SetOption(ClarabelSolver.id(), key, value)
-        result = graph.gcs.SolveShortestPath(graph.vertices[source], graph.vertices[target], options)
-        status = status_name(result)
-        if result.is_success() or status in ("InfeasibleConstraints", "InfeasibleOrUnbounded"):
-            break
-        log.warning("%s failed on the GCS relaxation with %s (%s%s)", choice.name, label, status, _solver_status(result))
+    result, status, attempts = _solve_with_retries(
+        choice, lambda options: graph.gcs.SolveShortestPath(graph.vertices[source], graph.vertices[target], options), preprocessing
+    )
     elapsed = time.perf_counter() - start
     if not result.is_success():
-        if status in ("InfeasibleConstraints", "InfeasibleOrUnbounded"):
+        if status in _INFEASIBLE:
             raise InfeasibleProblemError(
                 f"the GCS relaxation is infeasible ({choice.name} status {status}): the goal cannot be reached",
                 status=status,
             )
         raise SolverError(
             f"{choice.name} failed on the GCS relaxation with status {status}{_solver_status(result)} "
-            f"after {len(retries)} attempts",
+            f"after {attempts} attempts",
             solver=choice.name,
             status=status,
         )
@@ -167,19 +182,9 @@ def restrict(graph: ConvexGraph, path: tuple[str, ...], choice: SolverChoice) ->
 
     A numerical failure of Clarabel is retried with the solver settings of ``_CLARABEL_RETRIES``.
     """
-    from pydrake.solvers import ClarabelSolver
-
     edges = [graph.edges[(a, b)] for a, b in zip(path, path[1:])]
     start = time.perf_counter()
-    retries = [{}] + ([settings for _, settings, preprocess in _CLARABEL_RETRIES if preprocess] if choice.name == "clarabel" else [])
-    for settings in retries:
-        options = _options(choice)
-        for key, value in settings.items():
-            options.solver_options.SetOption(ClarabelSolver.id(), key, value)
-        result = graph.gcs.SolveConvexRestriction(edges, options)
-        status = status_name(result)
-        if result.is_success() or status in ("InfeasibleConstraints", "InfeasibleOrUnbounded"):
-            break
+    result, status, _ = _solve_with_retries(choice, lambda options: graph.gcs.SolveConvexRestriction(edges, options), False)
     elapsed = time.perf_counter() - start
     if not result.is_success():
         return PathCandidate(path, float("inf"), {}, status, elapsed)
