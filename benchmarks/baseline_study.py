@@ -37,7 +37,6 @@ import json
 import logging
 import math
 import os
-import platform
 import statistics
 import sys
 import time
@@ -45,9 +44,18 @@ import traceback
 from pathlib import Path
 
 import numpy as np
+from runinfo import (
+    Checkpoint,
+    config_record,
+    finish,
+    planner_config,
+    run_meta,
+    save_figure,
+    source_drift,
+    source_fingerprint,
+)
 
 from contactplan.pushing.metrics import fair_cost
-from runinfo import Checkpoint, config_record, finish, planner_config, run_meta, save_figure, source_drift, source_fingerprint
 
 HERE = Path(__file__).resolve().parent
 DEFAULT_INSTANCES = HERE.parent.parent / "shared" / "instances" / "pushing_public.json"
@@ -275,22 +283,13 @@ def main(argv: list[str] | None = None) -> int:
 
     from tqdm import tqdm
 
-    from contactplan.pushing.batch import load_instances
+    from contactplan.pushing.batch import load_instances, select_instances
 
     started = time.time()
     overrides = json.loads(args.config_json)
     config = config_record(overrides)
     descriptions, instances = load_instances(args.instances)
-    if args.sliders:
-        instances = [i for i in instances if i.slider_name in args.sliders]
-    if args.limit is not None:
-        counts: dict[str, int] = {}
-        kept = []
-        for inst in instances:
-            counts[inst.slider_name] = counts.get(inst.slider_name, 0) + 1
-            if counts[inst.slider_name] <= args.limit:
-                kept.append(inst)
-        instances = kept
+    instances = select_instances(instances, args.sliders, args.limit)
     plan_dir = None if args.no_plans else str(HERE / "out" / args.tag)
     tasks = [(m, inst) for inst in instances for m in args.methods]
     log.info("%d instances × %s = %d runs on %d worker(s)", len(instances), args.methods, len(tasks), args.workers)

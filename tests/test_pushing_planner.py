@@ -173,3 +173,14 @@ def test_parallel_rounding_gives_the_serial_plan():
     assert plans[0].modes == plans[1].modes
     assert plans[0].cost == pytest.approx(plans[1].cost, rel=1e-6)
     assert all(check_plan(p.document) == [] for p in plans)
+
+
+def test_instance_selection_keeps_file_order_per_slider():
+    from contactplan.pushing.batch import Instance, select_instances
+
+    names = ["box", "tee", "box", "box", "tee"]
+    instances = [Instance(k, n, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [-0.3, 0.0], [-0.3, 0.0]) for k, n in enumerate(names)]
+    assert [i.index for i in select_instances(instances)] == [0, 1, 2, 3, 4]
+    assert [i.index for i in select_instances(instances, limit=1)] == [0, 1]
+    assert [i.index for i in select_instances(instances, ["box"], 2)] == [0, 2]
+    assert select_instances(instances, ["nosuch"]) == []

@@ -153,6 +153,18 @@ def plan_instance(
     return entry
 
 
+def select_instances(instances: list[Instance], sliders: list[str] | None = None, limit: int | None = None) -> list[Instance]:
+    """The instances of the named sliders (all if None), at most ``limit`` per slider, in file order."""
+    kept, counts = [], {}
+    for inst in instances:
+        if sliders and inst.slider_name not in sliders:
+            continue
+        counts[inst.slider_name] = counts.get(inst.slider_name, 0) + 1
+        if limit is None or counts[inst.slider_name] <= limit:
+            kept.append(inst)
+    return kept
+
+
 def run_batch(
     path: str | Path,
     out_dir: str | Path | None,
@@ -183,15 +195,7 @@ def run_batch(
         log.info("%d workers: rounding with %d thread(s) each instead of %d", workers, threads, config.rounding_threads)
         config = replace(config, rounding_threads=threads)
     descriptions, instances = load_instances(path)
-    if sliders:
-        instances = [i for i in instances if i.slider_name in sliders]
-    if limit is not None:
-        kept, counts = [], {}
-        for inst in instances:
-            counts[inst.slider_name] = counts.get(inst.slider_name, 0) + 1
-            if counts[inst.slider_name] <= limit:
-                kept.append(inst)
-        instances = kept
+    instances = select_instances(instances, sliders, limit)
     out = Path(out_dir) if out_dir is not None else None
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
