@@ -100,6 +100,11 @@ class PushingConfig:
         rounding_threads: local NLPs solved at the same time (Drake's SolveInParallel).
         exclusion_rounds: when no sampled path rounds to a valid plan, times the
             relaxation is solved again without the last contacts of the paths tried.
+        improvement_rounds: when the plan found has a gap above ``improvement_gap``,
+            times the relaxation is solved again without the last contacts of every
+            path tried so far, and the new paths rounded (a cheaper valid plan replaces
+            the current one; the lower bound stays the first relaxation's).
+        improvement_gap: gap (cost − bound) / bound above which improvement rounds run.
         pusher_speed_mps: nominal pusher speed used to time the knots (m/s).
         seed: seed of the randomized path sampling.
     """
@@ -121,11 +126,13 @@ class PushingConfig:
     nlp_solver: str = "snopt"
     rounding_threads: int = 2
     exclusion_rounds: int = 3
+    improvement_rounds: int = 1
+    improvement_gap: float = 0.2
     pusher_speed_mps: float = 0.1
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1), ("max_histories", 1), ("route_slack", 0), ("rounding_threads", 1), ("exclusion_rounds", 0)):
+        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1), ("max_histories", 1), ("route_slack", 0), ("rounding_threads", 1), ("exclusion_rounds", 0), ("improvement_rounds", 0)):
             value = getattr(self, name)
             if name == "max_contacts" and value is None:
                 continue
@@ -147,5 +154,7 @@ class PushingConfig:
             raise InputError(
                 f"PushingConfig.max_step_rotation_rad must lie in (0, π/2); got {self.max_step_rotation_rad!r}."
             )
+        if not (isinstance(self.improvement_gap, (int, float)) and math.isfinite(self.improvement_gap) and self.improvement_gap >= 0):
+            raise InputError(f"PushingConfig.improvement_gap must be a non-negative finite number; got {self.improvement_gap!r}.")
         if self.nlp_solver not in ("snopt", "ipopt"):
             raise InputError(f"PushingConfig.nlp_solver must be 'snopt' or 'ipopt'; got {self.nlp_solver!r}.")

@@ -80,7 +80,7 @@ class PushingPlanner:
         budgets = [cfg.num_paths, 4 * cfg.num_paths] + [cfg.num_paths] * cfg.exclusion_rounds
         for round_index, budget in enumerate(budgets):
             if round_index >= 2:
-                flows = self._exclude_failed(problem, mg, tried, round_index - 1)
+                flows = self._exclude_tried(problem, mg, tried, f"exclusion {round_index - 1}")
                 if flows is None:
                     break
             log.info("[3/3] rounding: sampling up to %d paths (round %d)", budget, round_index + 1)
@@ -89,6 +89,17 @@ class PushingPlanner:
             best = self._round(problem, mg, relaxed.lower_bound, paths, attempts, best)
             if best is not None:
                 break
+        improvements = 0
+        while best is not None and improvements < cfg.improvement_rounds and best[2]["gap"] > cfg.improvement_gap:
+            improvements += 1
+            log.info("[3/3] rounding: gap %.1f %% > %.1f %%, looking for a cheaper plan", 100 * best[2]["gap"], 100 * cfg.improvement_gap)
+            flows = self._exclude_tried(problem, mg, tried, f"improvement {improvements}")
+            if flows is None:
+                break
+            seed = cfg.seed + len(budgets) + improvements
+            paths = [p for p in sample_paths(mg.graph, SOURCE, TARGET, flows, cfg.num_paths, seed) if p not in tried]
+            tried.update(paths)
+            best = self._round(problem, mg, relaxed.lower_bound, paths, attempts, best)
         mg.graph.allow_all()
         t_round = time.perf_counter() - t0 - t_build - t_relax
         if best is None:
@@ -104,6 +115,7 @@ class PushingPlanner:
         document["stats"] = {
             "times": {"build": t_build, "relax": t_relax, "round": t_round, "total": time.perf_counter() - t0},
             "relaxation_status": relaxed.status,
+            "improvement_rounds": improvements,
             "restriction_cost": candidate.cost,
             "nlp_solver": polished.solver,
             "nlp_status": polished.status,
@@ -123,20 +135,21 @@ class PushingPlanner:
         return plan
 
     @staticmethod
-    def _exclude_failed(problem, mg, tried, count):
+    def _exclude_tried(problem, mg, tried, label):
         """Relaxed flows with the last contact of every path tried so far forbidden.
 
         When no sampled path rounds to a valid plan (the SDP can accept a mode sequence
-        the original problem cannot do), the relaxation is solved again without the
-        face vertices those paths ended their pushing in, so that the flows move to
-        other contact sequences. The lower bound of the plan stays the first one.
+        the original problem cannot do), or the plan found is far above the bound (the
+        SDP is loose on its path), the relaxation is solved again without the face
+        vertices those paths ended their pushing in, so that the flows move to other
+        contact sequences. The lower bound of the plan stays the first one.
         Returns None if the relaxation without them fails.
         """
         for path in tried:
             last = [name for name in path if name.startswith("face_")][-1:]
             for name in last:
                 mg.graph.forbid_entering(name)
-        log.info("[3/3] rounding: relaxation without the %d contact sequences tried (exclusion %d)", len(tried), count)
+        log.info("[3/3] rounding: relaxation without the %d contact sequences tried (%s)", len(tried), label)
         try:
             return solve_relaxation(mg.graph, SOURCE, TARGET, problem.config.solver, preprocessing=False)
         except (InfeasibleProblemError, SolverError) as exc:
