@@ -9,6 +9,7 @@ import pytest
 from contactplan.cli import main
 from contactplan.errors import InputError, SolverError
 from contactplan.pushing.checker import check_plan, check_plan_file
+from contactplan.pushing.config import PushingConfig
 from contactplan.pushing.geometry import standard_slider
 from contactplan.pushing.plan import Plan
 from contactplan.pushing.planner import PushingPlanner
@@ -75,6 +76,27 @@ def test_tee_plans_and_passes_the_checker():
     assert check_plan(plan.document) == []
     assert plan.gap >= -1e-6
     assert plan.document["slider"]["name"] == "tee" and len(plan.document["slider"]["parts"]) == 2
+
+
+def test_improvement_round_finds_a_cheaper_plan_under_the_same_bound():
+    # T turned 67° in place: the first relaxation's only path rounds at twice its
+    # restriction cost; without that path's last contact the relaxation finds another.
+    start = [-0.037552, 0.016411, 1.161762]
+    plans = {
+        rounds: PushingPlanner().plan(
+            PushingProblem(standard_slider("tee"), start, [0, 0, 0], config=PushingConfig(improvement_rounds=rounds))
+        )
+        for rounds in (0, 1)
+    }
+    assert plans[0].stats["improvement_rounds"] == 0 and plans[1].stats["improvement_rounds"] == 1
+    assert plans[1].lower_bound == pytest.approx(plans[0].lower_bound, rel=1e-6)
+    assert plans[1].cost < 0.9 * plans[0].cost
+    assert check_plan(plans[1].document) == []
+
+
+def test_config_rejects_a_negative_improvement_gap():
+    with pytest.raises(InputError, match="improvement_gap must be a non-negative finite number"):
+        PushingConfig(improvement_gap=-0.1)
 
 
 @pytest.mark.parametrize(

@@ -60,6 +60,10 @@ def _add_push(sub) -> None:
     p.add_argument(
         "--max-contacts", type=int, default=None, help="face contacts a plan may make (default: 3, or 2 for sliders with many faces)"
     )
+    p.add_argument(
+        "--improve", type=int, default=None, metavar="N",
+        help="rounds of looking for a cheaper plan while its gap exceeds 35 %% (default 1; 0: keep the first plan)",
+    )
     p.add_argument("--dense", action="store_true", help="dense (one block per mode) instead of band-sparse SDP")
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the animation")
     p.add_argument("--workers", type=int, default=1, help="batch: parallel worker processes")
@@ -77,6 +81,8 @@ def _push_config(args):
         kwargs["graph_layout"] = args.layout
     if args.max_contacts is not None:
         kwargs["max_contacts"] = args.max_contacts
+    if args.improve is not None:
+        kwargs["improvement_rounds"] = args.improve
     if args.dense:
         kwargs["relaxation"] = RelaxationOptions(sparsity="dense")
     return PushingConfig(**kwargs)

@@ -104,7 +104,10 @@ class PushingConfig:
             times the relaxation is solved again without the last contacts of every
             path tried so far, and the new paths rounded (a cheaper valid plan replaces
             the current one; the lower bound stays the first relaxation's).
-        improvement_gap: gap (cost − bound) / bound above which improvement rounds run.
+        improvement_gap: gap (cost − bound) / bound above which improvement rounds run
+            (0.35: on the public instances a round pays off on the T and the convex
+            sliders and rarely on the box, whose median time it would push past 5 s at
+            0.2; see benchmarks/RESULTS.md).
         pusher_speed_mps: nominal pusher speed used to time the knots (m/s).
         seed: seed of the randomized path sampling.
     """
@@ -127,7 +130,7 @@ class PushingConfig:
     rounding_threads: int = 2
     exclusion_rounds: int = 3
     improvement_rounds: int = 1
-    improvement_gap: float = 0.2
+    improvement_gap: float = 0.35
     pusher_speed_mps: float = 0.1
     seed: int = 0
 
