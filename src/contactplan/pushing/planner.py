@@ -5,7 +5,9 @@
 3. round   -- paths drawn from the flows, the convex restriction on each, then a local
               NLP on the original non-convex constraints warm-started from it; every
               candidate plan is verified by the independent checker and the cheapest
-              valid one is kept.
+              valid one is kept. If none is valid, or the plan's gap is above
+              ``improvement_gap``, the relaxation is solved again without the contacts
+              tried and the new paths are rounded (the bound stays the first one).
 """
 
 from __future__ import annotations
