@@ -46,11 +46,15 @@ from pathlib import Path
 import numpy as np
 from runinfo import (
     Checkpoint,
+    add_instance_arguments,
     config_record,
     finish,
     planner_config,
+    run_in_workers,
     run_meta,
     save_figure,
+    selected_instances,
+    setup_run,
     source_drift,
     source_fingerprint,
 )
@@ -58,7 +62,6 @@ from runinfo import (
 from contactplan.pushing.metrics import fair_cost
 
 HERE = Path(__file__).resolve().parent
-DEFAULT_INSTANCES = HERE.parent.parent / "shared" / "instances" / "pushing_public.json"
 METHODS = ("planner", "baseline")
 
 log = logging.getLogger("baseline_study")
@@ -265,9 +268,7 @@ def write_csv(path: Path, entries: list[dict]) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--instances", type=Path, default=DEFAULT_INSTANCES)
-    parser.add_argument("--sliders", nargs="*", default=None, help="slider names to keep (default: all)")
-    parser.add_argument("--limit", type=int, default=None, help="instances per slider (default: all)")
+    add_instance_arguments(parser)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--knots", type=int, default=25, help="knot points N of the baseline")
     parser.add_argument("--methods", nargs="*", default=list(METHODS), choices=METHODS)
@@ -276,43 +277,31 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-plans", action="store_true", help="do not write the plan files")
     parser.add_argument("--config-json", default="{}", help='PushingConfig overrides as JSON, e.g. \'{"graph_layout": "regions"}\'')
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    setup_run()
     logging.getLogger("drake").setLevel(logging.ERROR)
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    from tqdm import tqdm
-
-    from contactplan.pushing.batch import load_instances, select_instances
-
     started = time.time()
     overrides = json.loads(args.config_json)
     config = config_record(overrides)
-    descriptions, instances = load_instances(args.instances)
-    instances = select_instances(instances, args.sliders, args.limit)
+    descriptions, instances = selected_instances(args)
     plan_dir = None if args.no_plans else str(HERE / "out" / args.tag)
     tasks = [(m, inst) for inst in instances for m in args.methods]
     log.info("%d instances × %s = %d runs on %d worker(s)", len(instances), args.methods, len(tasks), args.workers)
-    entries = []
+
+    def crashed(task, exc):
+        m, inst = task
+        return {"index": inst.index, "slider": inst.slider_name, "method": m, "success": False,
+                "solver_success": False, "status": "crashed", "error": repr(exc), "times": {}, "fair": None}
+
+    def report(task, entry):
+        m, inst = task
+        fair = entry.get("fair") or {}
+        log.info("instance %3d %-9s %-8s %s (%s) J_len %s in %.1f s", inst.index, inst.slider_name, m,
+                 "ok" if entry["success"] else "FAILED", entry.get("status"),
+                 f"{fair['length']:.3f} m" if fair else "-", (entry.get("times") or {}).get("total", float("nan")))
+
     partial = Checkpoint(args.out_dir / f"{args.tag}.partial.jsonl")
-    with ProcessPoolExecutor(max_workers=max(1, args.workers), max_tasks_per_child=1) as pool:
-        futures = {
-            pool.submit(run_one, m, inst, descriptions.get(inst.slider_name), args.knots, plan_dir, overrides): (m, inst)
-            for m, inst in tasks
-        }
-        for future in tqdm(as_completed(futures), total=len(futures), desc="baseline study", unit="run"):
-            m, inst = futures[future]
-            try:
-                entry = future.result()
-            except Exception as exc:  # the worker died
-                entry = {"index": inst.index, "slider": inst.slider_name, "method": m, "success": False,
-                         "solver_success": False, "status": "crashed", "error": repr(exc), "times": {}, "fair": None}
-            entries.append(entry)
-            partial.add(entry)
-            fair = entry.get("fair") or {}
-            log.info("instance %3d %-9s %-8s %s (%s) J_len %s in %.1f s", inst.index, inst.slider_name, m,
-                     "ok" if entry["success"] else "FAILED", entry.get("status"),
-                     f"{fair['length']:.3f} m" if fair else "-", (entry.get("times") or {}).get("total", float("nan")))
+    jobs = [((m, inst), (m, inst, descriptions.get(inst.slider_name), args.knots, plan_dir, overrides)) for m, inst in tasks]
+    entries = run_in_workers(run_one, jobs, args.workers, partial, "baseline study", crashed, report)
     entries.sort(key=lambda e: (e["index"], e["method"]))
     rows = summarize(entries)
     meta = run_meta(argv, args.workers, started)

@@ -30,14 +30,18 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from pushing_benchmark import DEFAULT_INSTANCES, markdown_table, summarize
+from pushing_benchmark import markdown_table, summarize
 from runinfo import (
     Checkpoint,
+    add_instance_arguments,
     config_record,
     finish,
     planner_config,
+    run_in_workers,
     run_meta,
     save_figure,
+    selected_instances,
+    setup_run,
     source_drift,
     source_fingerprint,
 )
@@ -154,9 +158,7 @@ def write_csv(path: Path, rows: list[dict]) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--instances", type=Path, default=DEFAULT_INSTANCES)
-    parser.add_argument("--sliders", nargs="*", default=None, help="slider names to keep (default: all)")
-    parser.add_argument("--limit", type=int, default=None, help="instances per slider (default: all)")
+    add_instance_arguments(parser)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--a-json", default="{}", help="PushingConfig overrides of configuration A (JSON)")
     parser.add_argument("--b-json", required=True, help="PushingConfig overrides of configuration B (JSON)")
@@ -164,47 +166,34 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out-dir", type=Path, default=HERE / "results")
     parser.add_argument("--tag", default="compare", help="file stem of the results")
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    logging.getLogger("drake").setLevel(logging.WARNING)
-    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    from tqdm import tqdm
-
-    from contactplan.pushing.batch import load_instances, select_instances
-
+    setup_run()
     started = time.time()
     names = tuple(args.names)
     if names[0] == names[1]:
         parser.error("--names must differ")
     overrides = dict(zip(names, (json.loads(args.a_json), json.loads(args.b_json))))
     configs = {n: config_record(o) for n, o in overrides.items()}
-    descriptions, instances = load_instances(args.instances)
-    instances = select_instances(instances, args.sliders, args.limit)
+    descriptions, instances = selected_instances(args)
     tasks = [(n, inst) for k, inst in enumerate(instances) for n in (names if k % 2 == 0 else names[::-1])]
     threads = max(1, (os.cpu_count() or 1) // max(1, args.workers))
     out_dir = HERE / "out" / args.tag
     log.info("%d instances × %s = %d runs on %d worker(s)", len(instances), list(names), len(tasks), args.workers)
-    entries = []
+
+    def crashed(task, exc):
+        n, inst = task
+        return {"index": inst.index, "slider": inst.slider_name, "config": n, "success": False,
+                "status": "crashed", "error": repr(exc), "times": {}}
+
+    def report(task, entry):
+        n, inst = task
+        log.info("instance %3d %-9s %-10s %s gap %s in %.1f s", inst.index, inst.slider_name, n,
+                 "ok" if _valid(entry) else f"FAILED ({entry.get('status')})",
+                 f"{100 * entry['gap']:.1f} %" if entry.get("gap") is not None else "-",
+                 (entry.get("times") or {}).get("total", float("nan")))
+
     partial = Checkpoint(args.out_dir / f"{args.tag}.partial.jsonl")
-    with ProcessPoolExecutor(max_workers=max(1, args.workers), max_tasks_per_child=1) as pool:
-        futures = {
-            pool.submit(run_one, n, overrides[n], inst, descriptions.get(inst.slider_name), out_dir, threads): (n, inst)
-            for n, inst in tasks
-        }
-        for future in tqdm(as_completed(futures), total=len(futures), desc="A/B runs", unit="run"):
-            n, inst = futures[future]
-            try:
-                entry = future.result()
-            except Exception as exc:  # the worker process died
-                entry = {"index": inst.index, "slider": inst.slider_name, "config": n, "success": False,
-                         "status": "crashed", "error": repr(exc), "times": {}}
-            entries.append(entry)
-            partial.add(entry)
-            log.info("instance %3d %-9s %-10s %s gap %s in %.1f s", inst.index, inst.slider_name, n,
-                     "ok" if _valid(entry) else f"FAILED ({entry.get('status')})",
-                     f"{100 * entry['gap']:.1f} %" if entry.get("gap") is not None else "-",
-                     (entry.get("times") or {}).get("total", float("nan")))
+    jobs = [((n, inst), (n, overrides[n], inst, descriptions.get(inst.slider_name), out_dir, threads)) for n, inst in tasks]
+    entries = run_in_workers(run_one, jobs, args.workers, partial, "A/B runs", crashed, report)
     entries.sort(key=lambda e: (e["index"], e["config"]))
     rows = pairs(entries, names)
     summary = paired_summary(rows, names)

@@ -25,10 +25,9 @@ import statistics
 import time
 from pathlib import Path
 
-from runinfo import planner_config, save_figure
+from runinfo import add_instance_arguments, planner_config, save_figure
 
 HERE = Path(__file__).resolve().parent
-DEFAULT_INSTANCES = HERE.parent.parent / "shared" / "instances" / "pushing_public.json"
 
 
 def _median(values):
@@ -100,9 +99,7 @@ def plot(entries: list[dict], path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--instances", type=Path, default=DEFAULT_INSTANCES)
-    parser.add_argument("--sliders", nargs="*", default=None)
-    parser.add_argument("--limit", type=int, default=None, help="instances per slider")
+    add_instance_arguments(parser)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--tag", default="default")
     parser.add_argument("--config-json", default="{}", help="PushingConfig overrides as JSON")

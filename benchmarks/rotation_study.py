@@ -33,7 +33,6 @@ import json
 import logging
 import math
 import os
-import platform
 import statistics
 import sys
 import time
@@ -42,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runinfo import Checkpoint, config_record, finish, planner_config, run_meta, save_figure, setup_run, source_drift, source_fingerprint
+from runinfo import Checkpoint, config_record, finish, planner_config, run_in_workers, run_meta, save_figure, setup_run, source_drift, source_fingerprint
 
 HERE = Path(__file__).resolve().parent
 TRANSLATIONS = ((0.0, 0.0), (-0.1, 0.05), (0.1, -0.1), (0.05, 0.12))
@@ -228,32 +227,25 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config-json", default="{}", help='PushingConfig overrides as JSON, e.g. \'{"graph_layout": "regions"}\'')
     args = parser.parse_args(argv)
     setup_run()
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    from tqdm import tqdm
-
     started = time.time()
     overrides = json.loads(args.config_json)
     config = config_record(overrides)
     specs = instances(args.steps, args.limit)
     log.info("%d runs on %d worker(s)", len(specs), args.workers)
-    entries = []
+
+    def crashed(spec, exc):
+        return dict(spec, slider=args.slider, success=False, error=f"worker crashed: {exc!r}")
+
+    def report(spec, entry):
+        if entry["success"]:
+            log.info("Δθ %.3f start %s: L %.3f R %.3f C %.3f, GCS loss %s, SDP loss %s", entry["dtheta"], entry["start"],
+                     entry["lower_bound"], entry["restriction_cost"], entry["cost"], _pct(entry["gcs_loss"]), _pct(entry["sdp_loss"]))
+        else:
+            log.warning("Δθ %.3f start %s FAILED: %s", entry["dtheta"], entry["start"], entry["error"])
+
     partial = Checkpoint(args.out_dir / f"{args.tag}.partial.jsonl")
-    with ProcessPoolExecutor(max_workers=max(1, args.workers), max_tasks_per_child=1) as pool:
-        futures = {pool.submit(run_one, spec, args.slider, overrides): spec for spec in specs}
-        for future in tqdm(as_completed(futures), total=len(futures), desc="rotation study", unit="run"):
-            spec = futures[future]
-            try:
-                entry = future.result()
-            except Exception as exc:  # the worker died
-                entry = dict(spec, slider=args.slider, success=False, error=f"worker crashed: {exc!r}")
-            entries.append(entry)
-            partial.add(entry)
-            if entry["success"]:
-                log.info("Δθ %.3f start %s: L %.3f R %.3f C %.3f, GCS loss %s, SDP loss %s", entry["dtheta"], entry["start"],
-                         entry["lower_bound"], entry["restriction_cost"], entry["cost"], _pct(entry["gcs_loss"]), _pct(entry["sdp_loss"]))
-            else:
-                log.warning("Δθ %.3f start %s FAILED: %s", entry["dtheta"], entry["start"], entry["error"])
+    jobs = [(spec, (spec, args.slider, overrides)) for spec in specs]
+    entries = run_in_workers(run_one, jobs, args.workers, partial, "rotation study", crashed, report)
     entries.sort(key=lambda e: (e["step"], e["translation_index"]))
     rows, trend = summarize(entries), trends(entries)
     meta = run_meta(argv, args.workers, started)

@@ -15,6 +15,24 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
+DEFAULT_INSTANCES = HERE.parent.parent / "shared" / "instances" / "pushing_public.json"
+"""The 120 public benchmark instances (``shared/instances`` next to the repository)."""
+
+
+def add_instance_arguments(parser) -> None:
+    """``--instances FILE``, ``--sliders NAME ...`` and ``--limit N`` (instances per slider)."""
+    parser.add_argument("--instances", type=Path, default=DEFAULT_INSTANCES)
+    parser.add_argument("--sliders", nargs="*", default=None, help="slider names to keep (default: all)")
+    parser.add_argument("--limit", type=int, default=None, help="instances per slider (default: all)")
+
+
+def selected_instances(args) -> tuple[dict, list]:
+    """(slider descriptions, instances) of ``args.instances`` filtered by ``--sliders`` and ``--limit``."""
+    from contactplan.pushing.batch import load_instances, select_instances
+
+    descriptions, instances = load_instances(args.instances)
+    return descriptions, select_instances(instances, args.sliders, args.limit)
+
 
 def planner_config(overrides: dict | None = None):
     """``PushingConfig`` with JSON overrides (nested dataclasses given as dicts)."""
@@ -100,6 +118,32 @@ def source_drift(meta: dict, entries: list[dict]) -> str:
         f"**Warning: the contactplan sources changed during this run ({len(meta['run_sources'])} versions "
         "in the workers); the results mix planner versions. Re-run on a frozen tree.**\n\n"
     )
+
+
+def run_in_workers(worker, jobs: list[tuple], workers: int, partial: "Checkpoint", desc: str, crashed, report) -> list[dict]:
+    """Run ``worker(*args)`` for every ``(task, args)`` of ``jobs``, each in a fresh process.
+
+    Shows a progress bar, checkpoints every entry, logs it with ``report(task, entry)``;
+    a worker process that dies gives the entry ``crashed(task, exc)`` instead. Returns the
+    entries in completion order.
+    """
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    from tqdm import tqdm
+
+    entries = []
+    with ProcessPoolExecutor(max_workers=max(1, workers), max_tasks_per_child=1) as pool:
+        futures = {pool.submit(worker, *args): task for task, args in jobs}
+        for future in tqdm(as_completed(futures), total=len(futures), desc=desc, unit="run"):
+            task = futures[future]
+            try:
+                entry = future.result()
+            except Exception as exc:  # the worker process died (e.g. out of memory)
+                entry = crashed(task, exc)
+            entries.append(entry)
+            partial.add(entry)
+            report(task, entry)
+    return entries
 
 
 class Checkpoint:

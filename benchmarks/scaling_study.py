@@ -31,7 +31,6 @@ import json
 import logging
 import math
 import os
-import platform
 import statistics
 import sys
 import time
@@ -41,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runinfo import Checkpoint, config_record, finish, planner_config, run_meta, save_figure, setup_run, source_drift, source_fingerprint
+from runinfo import Checkpoint, config_record, finish, planner_config, run_in_workers, run_meta, save_figure, setup_run, source_drift, source_fingerprint
 
 HERE = Path(__file__).resolve().parent
 BOX_AREA_M2 = 0.04
@@ -348,10 +347,6 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config-json", default="{}", help="PushingConfig overrides as JSON")
     args = parser.parse_args(argv)
     setup_run()
-    from concurrent.futures import ProcessPoolExecutor, as_completed
-
-    from tqdm import tqdm
-
     started = time.time()
     overrides = json.loads(args.config_json)
     if args.layout is not None:
@@ -361,21 +356,20 @@ def main(argv: list[str] | None = None) -> int:
     # Largest first, so the long runs overlap with the short ones.
     tasks.sort(key=lambda t: -t[0])
     log.info("%d runs (N_F in %s, %d poses each) on %d worker(s)", len(tasks), args.faces, args.limit, args.workers)
-    entries = []
+
+    def crashed(task, exc):
+        n, k, pose = task
+        return {"num_faces": n, "pose_index": k, "start": pose, "success": False, "error": f"worker crashed: {exc!r}"}
+
+    def report(task, entry):
+        n, k, _ = task
+        t = entry.get("times") or {}
+        log.info("N_F=%2d pose %d: %s, relax %.1f s, %s edges", n, k, "ok" if entry["success"] else f"FAILED ({entry['error']})",
+                 t.get("relax", float("nan")), entry.get("graph_size", {}).get("edges"))
+
     partial = Checkpoint(args.out_dir / f"{args.tag}.partial.jsonl")
-    with ProcessPoolExecutor(max_workers=max(1, args.workers), max_tasks_per_child=1) as pool:
-        futures = {pool.submit(run_one, *task, overrides): task for task in tasks}
-        for future in tqdm(as_completed(futures), total=len(futures), desc="scaling study", unit="run"):
-            n, k, pose = futures[future]
-            try:
-                entry = future.result()
-            except Exception as exc:  # the worker died
-                entry = {"num_faces": n, "pose_index": k, "start": pose, "success": False, "error": f"worker crashed: {exc!r}"}
-            entries.append(entry)
-            partial.add(entry)
-            t = entry.get("times") or {}
-            log.info("N_F=%2d pose %d: %s, relax %.1f s, %s edges", n, k, "ok" if entry["success"] else f"FAILED ({entry['error']})",
-                     t.get("relax", float("nan")), entry.get("graph_size", {}).get("edges"))
+    jobs = [(task, (*task, overrides)) for task in tasks]
+    entries = run_in_workers(run_one, jobs, args.workers, partial, "scaling study", crashed, report)
     entries.sort(key=lambda e: (e["num_faces"], e["pose_index"]))
     rows, fit = per_faces(entries), fits(entries)
     meta = run_meta(argv, args.workers, started)
