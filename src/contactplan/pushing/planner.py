@@ -86,9 +86,7 @@ class PushingPlanner:
                 if flows is None:
                     break
             log.info("[3/3] rounding: sampling up to %d paths (round %d)", budget, round_index + 1)
-            paths = [p for p in sample_paths(mg.graph, SOURCE, TARGET, flows, budget, cfg.seed + round_index) if p not in tried]
-            tried.update(paths)
-            best = self._round(problem, mg, relaxed.lower_bound, paths, attempts, best)
+            best = self._round_new_paths(problem, mg, flows, budget, cfg.seed + round_index, tried, relaxed.lower_bound, attempts, best)
             if best is not None:
                 break
         improvements = 0
@@ -99,9 +97,7 @@ class PushingPlanner:
             if flows is None:
                 break
             seed = cfg.seed + len(budgets) + improvements
-            paths = [p for p in sample_paths(mg.graph, SOURCE, TARGET, flows, cfg.num_paths, seed) if p not in tried]
-            tried.update(paths)
-            best = self._round(problem, mg, relaxed.lower_bound, paths, attempts, best)
+            best = self._round_new_paths(problem, mg, flows, cfg.num_paths, seed, tried, relaxed.lower_bound, attempts, best)
         mg.graph.allow_all()
         t_round = time.perf_counter() - t0 - t_build - t_relax
         if best is None:
@@ -157,6 +153,12 @@ class PushingPlanner:
         except (InfeasibleProblemError, SolverError) as exc:
             log.warning("no relaxation left after excluding the paths tried: %s", exc)
             return None
+
+    def _round_new_paths(self, problem, mg, flows, budget, seed, tried, lower_bound, attempts, best):
+        """Draw up to ``budget`` paths from ``flows``, round those not tried before (added to ``tried``)."""
+        paths = [p for p in sample_paths(mg.graph, SOURCE, TARGET, flows, budget, seed) if p not in tried]
+        tried.update(paths)
+        return self._round(problem, mg, lower_bound, paths, attempts, best)
 
     def _round(self, problem, mg, lower_bound, paths, attempts, best):
         """Restrict, polish and check each path; return the best (candidate, polished, document).
