@@ -25,11 +25,11 @@ from shapely.geometry import Point, Polygon
 from shapely.ops import unary_union
 
 from contactplan.errors import InputError, check_finite
+from contactplan.pushing.problem import rotation
+from contactplan.pushing.reference import FORCE_TOL_N, contact_intervals, interpolate_knots
 
 logger = logging.getLogger(__name__)
 
-_FORCE_TOL = 1e-6
-"""Forces below this norm (N) count as zero: the interval is out of contact."""
 _SNAPSHOTS = 8
 _MAX_ARROWS = 16
 _PATH_SAMPLES = 400
@@ -64,7 +64,7 @@ class _Trajectory:
     @cached_property
     def contact(self) -> np.ndarray:
         """(N,) bool: interval k is in contact (nonzero force)."""
-        return np.linalg.norm(self.f, axis=1) > _FORCE_TOL
+        return contact_intervals(self.f)
 
     @property
     def corners(self) -> np.ndarray:
@@ -154,42 +154,19 @@ def _parse(plan: dict) -> _Trajectory:
     )
 
 
-def _rotation(theta: float) -> np.ndarray:
-    """R(θ), the 2 × 2 rotation matrix."""
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s], [s, c]])
-
-
 def _to_world(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
     """Points (M, 2) in the slider frame -> world frame, slider at ``pose``."""
-    return points @ _rotation(pose[2]).T + pose[:2]
+    return points @ rotation(pose[2]).T + pose[:2]
 
 
 def _state_at(traj: _Trajectory, time: float) -> tuple[np.ndarray, np.ndarray, int]:
-    """Slider pose, pusher centre and interval index at ``time`` (clamped to the plan).
-
-    Zero-length intervals (repeated knot times) are never returned, except when the plan
-    has no positive-length interval at all.
-    """
-    n = len(traj.t)
-    if n == 1:
-        return traj.q[0].copy(), traj.p[0].copy(), 0
-    k = int(np.clip(np.searchsorted(traj.t, time, side="right") - 1, 0, n - 2))
-    dt = traj.t[k + 1] - traj.t[k]
-    s = float(np.clip((time - traj.t[k]) / dt, 0.0, 1.0)) if dt > 0 else 1.0
-    q = (1 - s) * traj.q[k] + s * traj.q[k + 1]
-    if traj.contact[k]:
-        r0 = _rotation(traj.q[k, 2]).T @ (traj.p[k] - traj.q[k, :2])
-        r1 = _rotation(traj.q[k + 1, 2]).T @ (traj.p[k + 1] - traj.q[k + 1, :2])
-        p = q[:2] + _rotation(q[2]) @ ((1 - s) * r0 + s * r1)
-    else:
-        p = (1 - s) * traj.p[k] + s * traj.p[k + 1]
-    return q, p, k
+    """Slider pose, pusher centre and interval index at ``time`` (see :mod:`contactplan.pushing.reference`)."""
+    return interpolate_knots(traj.t, traj.q, traj.p, traj.contact, time)
 
 
 def _contact_point(traj: _Trajectory, pose: np.ndarray, pusher: np.ndarray) -> np.ndarray:
     """The point of the slider outline nearest to the pusher centre, in W."""
-    local = _rotation(pose[2]).T @ (pusher - pose[:2])
+    local = rotation(pose[2]).T @ (pusher - pose[:2])
     boundary = traj.outline.exterior
     nearest = boundary.interpolate(boundary.project(Point(local)))
     return _to_world(np.array([[nearest.x, nearest.y]]), pose)[0]
@@ -219,7 +196,7 @@ def _snapshot_times(traj: _Trajectory, count: int) -> np.ndarray:
 def _arrow_scale(traj: _Trajectory) -> float:
     """Metres per newton so that the largest force is drawn 0.7 slider sizes long."""
     f_max = float(np.max(np.linalg.norm(traj.f, axis=1)))
-    return 0.7 * traj.size / f_max if f_max > _FORCE_TOL else 0.0
+    return 0.7 * traj.size / f_max if f_max > FORCE_TOL_N else 0.0
 
 
 def _mode_colours(modes: list[str]) -> dict[str, tuple]:
@@ -263,9 +240,9 @@ def _draw_mode_band(ax, traj: _Trajectory, width_pt: float) -> None:
         ax.axvspan(start, end, fc=colour, ec="w", lw=0.8)
         span_pt = width_pt * (end - start) / duration
         if _MODE_FONT_PT * 0.6 * len(mode) < span_pt - 2:
-            rotation = 0
+            text_angle = 0
         elif mode.startswith("face_") and span_pt > 1.4 * _MODE_FONT_PT:
-            rotation = 90
+            text_angle = 90
         else:
             continue
         luminance = float(np.dot(colour[:3], [0.299, 0.587, 0.114]))
@@ -275,7 +252,7 @@ def _draw_mode_band(ax, traj: _Trajectory, width_pt: float) -> None:
             mode,
             ha="center",
             va="center",
-            rotation=rotation,
+            rotation=text_angle,
             fontsize=_MODE_FONT_PT,
             color="w" if luminance < 0.6 else "k",
             clip_on=True,
