@@ -10,98 +10,21 @@ from __future__ import annotations
 import json
 import math
 
-import numpy as np
 import pytest
 
 from contactplan.pushing.checker import CheckTolerances, Violation, check_plan, check_plan_file
 
-HALF = 0.1
-SQUARE = [[-HALF, -HALF], [HALF, -HALF], [HALF, HALF], [-HALF, HALF]]
-LEFT_FACE = 3
-RADIUS = 0.015
-MU_PUSHER = 0.1
-F_MAX = 0.4905
-TAU_MAX = 0.0375
-RHO = TAU_MAX / F_MAX
-
-
-def _rotation(theta: float) -> np.ndarray:
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([[c, -s], [s, c]])
-
-
-def _knot(t: float, slider, pusher, force=(0.0, 0.0), face: int | None = None) -> dict:
-    return {
-        "t": float(t),
-        "mode": "free" if face is None else f"face_{face}",
-        "slider": [float(v) for v in slider],
-        "pusher": [float(v) for v in pusher],
-        "force": [float(v) for v in force],
-        "contact_face": face,
-    }
-
-
-def _push_knots(
-    contact_y: float,
-    force_angle: float,
-    kappa: float,
-    steps: int,
-    t0: float = 0.0,
-    force_scale: float = 1.0,
-    rotation_sign: float = 1.0,
-) -> list[dict]:
-    """Sticking contact on the left face at height ``contact_y``, from the pose (0, 0, 0).
-
-    The force in S points at ``force_angle`` from +x, scaled onto the limit surface (times
-    ``force_scale``); the slider follows w = κ g, with the rotation multiplied by
-    ``rotation_sign`` (1 for the true model). The last knot has zero force.
-    """
-    contact = np.array([-HALF, contact_y])
-    pusher_s = contact + np.array([-RADIUS, 0.0])
-    direction = np.array([math.cos(force_angle), math.sin(force_angle)])
-    unit_g = np.append(direction / F_MAX, (contact[0] * direction[1] - contact[1] * direction[0]) / TAU_MAX)
-    magnitude = 1.0 / np.linalg.norm(unit_g)
-    g = magnitude * unit_g
-    position, theta = np.zeros(2), 0.0
-    knots = []
-    for k in range(steps + 1):
-        rotation = _rotation(theta)
-        force = force_scale * magnitude * rotation @ direction if k < steps else np.zeros(2)
-        knots.append(_knot(t0 + k, [*position, theta], position + rotation @ pusher_s, force, LEFT_FACE))
-        position = position + rotation @ (RHO * kappa * g[:2])
-        theta += math.asin(rotation_sign * kappa * g[2])
-    return knots
-
-
-def _plan(knots: list[dict], vertices=SQUARE, parts=None) -> dict:
-    return {
-        "format": "contactplan.pushing.plan/1",
-        "slider": {"name": "box", "vertices": vertices, "parts": parts or [vertices]},
-        "mass": 0.1,
-        "pusher_radius": RADIUS,
-        "friction": {"table": 0.5, "pusher": MU_PUSHER},
-        "limit_surface": {"f_max": F_MAX, "tau_max": TAU_MAX},
-        "start": list(knots[0]["slider"]),
-        "goal": list(knots[-1]["slider"]),
-        "pusher_start": list(knots[0]["pusher"]),
-        "pusher_goal": list(knots[-1]["pusher"]),
-        "lower_bound": 1.0,
-        "cost": 1.0,
-        "gap": 0.0,
-        "modes": sorted({knot["mode"] for knot in knots}),
-        "knots": knots,
-        "stats": {},
-    }
+from handmade_plans import F_MAX, HALF, LEFT_FACE, RADIUS, RHO, SQUARE, knot, plan_document, push_knots
 
 
 def _translation_plan(approach_from=(-0.3, 0.0)) -> dict:
     """Free approach to the centre of the left face, then four pushes of 0.01 m along +x."""
-    approach = _knot(0.0, [0.0, 0.0, 0.0], approach_from)
-    return _plan([approach, *_push_knots(0.0, 0.0, 0.01 / RHO, steps=4, t0=1.0)])
+    approach = knot(0.0, [0.0, 0.0, 0.0], approach_from)
+    return plan_document([approach, *push_knots(0.0, 0.0, 0.01 / RHO, steps=4, t0=1.0)])
 
 
 def _rotation_plan(**kwargs) -> dict:
-    return _plan(_push_knots(contact_y=0.05, force_angle=0.05, kappa=0.02, steps=10, **kwargs))
+    return plan_document(push_knots(contact_y=0.05, force_angle=0.05, kappa=0.02, steps=10, **kwargs))
 
 
 def _checks(violations: list[Violation]) -> set[str]:
@@ -161,7 +84,7 @@ def test_union_of_parts_with_pusher_in_the_notch():
     inside = 1.0 + RADIUS / 2
 
     def single_knot(pusher):
-        return _plan([_knot(0.0, [0.0, 0.0, 0.0], pusher)], vertices=outline, parts=parts)
+        return plan_document([knot(0.0, [0.0, 0.0, 0.0], pusher)], vertices=outline, parts=parts)
 
     assert check_plan(single_knot([1.0 + RADIUS, 1.0 + RADIUS])) == []
     assert _checks(check_plan(single_knot([notch, notch]))) == {"penetration"}
@@ -169,7 +92,7 @@ def test_union_of_parts_with_pusher_in_the_notch():
 
 
 def test_force_outside_friction_cone():
-    plan = _plan(_push_knots(contact_y=0.05, force_angle=0.3, kappa=0.02, steps=5))
+    plan = plan_document(push_knots(contact_y=0.05, force_angle=0.3, kappa=0.02, steps=5))
     violations = check_plan(plan)
     assert _checks(violations) == {"friction"}
     assert len(violations) == 5
@@ -209,8 +132,8 @@ def test_twist_not_along_the_limit_surface_normal():
 
 def test_pusher_sliding_on_the_face():
     plan = _translation_plan()
-    for j, knot in enumerate(plan["knots"][2:], start=1):
-        knot["pusher"][1] += 0.002 * j
+    for j, entry in enumerate(plan["knots"][2:], start=1):
+        entry["pusher"][1] += 0.002 * j
     plan["pusher_goal"] = list(plan["knots"][-1]["pusher"])
     assert "sticking" in _checks(check_plan(plan))
 

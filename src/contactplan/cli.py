@@ -1,4 +1,4 @@
-"""The ``contactplan`` command line: ``push``, ``implicit`` and ``check``.
+"""The ``contactplan`` command line: ``push``, ``implicit``, ``check`` and ``simulate``.
 
 Exit codes: 0 success, 1 planning failed (solver failure, infeasible problem, a plan
 that fails the checker), 2 bad input (a one-line message naming the problem).
@@ -153,6 +153,34 @@ def _run_check(args) -> int:
     return 0 if not violations else 1
 
 
+def _add_simulate(sub) -> None:
+    p = sub.add_parser("simulate", help="replay a pushing plan in a Drake simulation (open loop)")
+    p.add_argument("plan", type=Path)
+    p.add_argument("--out", type=Path, default=None, help="output directory (default: the plan's folder)")
+    p.add_argument("--time-step", type=float, default=None, help="plant time step in s (default 1e-3)")
+    p.add_argument("--no-media", action="store_true", help="skip the PNG figure")
+
+
+def _run_simulate(args) -> int:
+    from contactplan.pushing.plan import Plan
+    from contactplan.sim import SimConfig, simulate_plan
+
+    plan = Plan.load(args.plan)
+    config = SimConfig() if args.time_step is None else SimConfig(time_step_s=args.time_step)
+    simulation = simulate_plan(plan.document, config)
+    out = args.out if args.out is not None else args.plan.parent
+    out.mkdir(parents=True, exist_ok=True)
+    document = simulation.to_json()
+    (out / "sim.json").write_text(json.dumps(document))
+    log.info("wrote %s", out / "sim.json")
+    if not args.no_media:
+        from contactplan.viz.simulation import plot_simulation
+
+        plot_simulation(plan.document, document, out / "sim.png")
+    print(json.dumps({"simulation": str(out / "sim.json"), **simulation.metrics}))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="contactplan", description="Global planning through contact with convex optimization."
@@ -162,6 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
     _add_push(sub)
     _add_check(sub)
+    _add_simulate(sub)
     try:
         from contactplan.implicit.cli import add_parser as add_implicit
     except ImportError:
@@ -183,6 +212,8 @@ def main(argv: list[str] | None = None) -> int:
             return _run_push(args)
         if args.command == "check":
             return _run_check(args)
+        if args.command == "simulate":
+            return _run_simulate(args)
         from contactplan.implicit.cli import run as run_implicit
 
         return run_implicit(args)

@@ -1,0 +1,193 @@
+"""Open-loop replay of a pushing plan in a Drake simulation.
+
+The pusher is commanded along the plan's continuous-time motion
+(:mod:`contactplan.pushing.reference`) and the slider does whatever the simulated
+contact dynamics make it do. Comparing the simulated slider pose with the plan's
+measures how well the quasi-static model (ellipsoidal limit surface, sticking contact,
+forward-Euler knots) predicts a dynamic, compliant, frictional world:
+
+* final error: ‖p_WS(T) − p_goal‖ and |θ(T) − θ_goal| (wrapped to (−π, π]);
+* largest deviation from the plan's slider pose along the way;
+* pusher tracking error (how well the PD followed its command, a sanity check).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from contactplan.errors import InputError, check_finite
+from contactplan.pushing.reference import contact_intervals, interpolate_knots
+from contactplan.sim.scene import SimConfig, build_scene
+
+log = logging.getLogger(__name__)
+
+SIM_FORMAT = "contactplan.pushing.sim/1"
+
+
+def _wrap(angle: np.ndarray | float) -> np.ndarray | float:
+    """Angle wrapped to (−π, π]."""
+    return np.pi - np.mod(np.pi - np.asarray(angle), 2 * np.pi)
+
+
+@dataclass(frozen=True)
+class PlanMotion:
+    """The arrays of a plan document that a replay needs, validated."""
+
+    t: np.ndarray
+    q: np.ndarray
+    p: np.ndarray
+    contact: np.ndarray
+    goal: np.ndarray
+
+    @classmethod
+    def from_document(cls, document: dict) -> "PlanMotion":
+        try:
+            knots = document["knots"]
+            t = np.array([k["t"] for k in knots], dtype=float)
+            q = np.array([k["slider"] for k in knots], dtype=float).reshape(-1, 3)
+            p = np.array([k["pusher"] for k in knots], dtype=float).reshape(-1, 2)
+            f = np.array([k["force"] for k in knots], dtype=float).reshape(-1, 2)
+            goal = np.asarray(document["goal"], dtype=float).reshape(3)
+            for key in ("mass", "pusher_radius", "friction", "slider"):
+                document[key]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise InputError(f"malformed pushing plan: {exc!r}") from None
+        if len(t) < 2:
+            raise InputError("a pushing plan to simulate needs at least two knots.")
+        for name, values in (("knot times", t), ("slider poses", q), ("pusher positions", p), ("forces", f), ("goal", goal)):
+            check_finite(name, values, "pushing plan")
+        if np.any(np.diff(t) < 0) or t[-1] <= t[0]:
+            raise InputError("knot times of the pushing plan must increase.")
+        return cls(t - t[0], q, p, contact_intervals(f), goal)
+
+    def state_at(self, time_s: float) -> tuple[np.ndarray, np.ndarray]:
+        pose, pusher, _ = interpolate_knots(self.t, self.q, self.p, self.contact, time_s)
+        return pose, pusher
+
+
+@dataclass
+class Simulation:
+    """A simulated replay: recorded trajectory, the plan's at the same times, metrics.
+
+    Attributes:
+        t: (M,) sample times (s); the plan starts at ``config.hold_s``.
+        slider: (M, 3) simulated slider pose (x, y, θ unwrapped) in W.
+        pusher: (M, 2) simulated pusher centre in W.
+        slider_plan: (M, 3) the plan's slider pose at the same times.
+        pusher_plan: (M, 2) the commanded pusher centre.
+        metrics: final and largest errors (see module docstring), tilt, times.
+        config: the simulation parameters.
+    """
+
+    t: np.ndarray
+    slider: np.ndarray
+    pusher: np.ndarray
+    slider_plan: np.ndarray
+    pusher_plan: np.ndarray
+    metrics: dict
+    config: SimConfig = field(default_factory=SimConfig)
+
+    def to_json(self) -> dict:
+        return {
+            "format": SIM_FORMAT,
+            "mode": "open_loop",
+            "metrics": self.metrics,
+            "config": asdict(self.config),
+            "t": self.t.tolist(),
+            "slider": self.slider.tolist(),
+            "pusher": self.pusher.tolist(),
+            "slider_plan": self.slider_plan.tolist(),
+            "pusher_plan": self.pusher_plan.tolist(),
+        }
+
+
+def _command(motion: PlanMotion, config: SimConfig):
+    """The pusher command p_WP(t): the plan's motion sampled at ``command_rate_hz`` and at
+    every knot, held at the start for ``hold_s``, piecewise linear in between."""
+    from pydrake.trajectories import PiecewisePolynomial
+
+    times = np.union1d(np.linspace(0.0, motion.t[-1], int(math.ceil(motion.t[-1] * config.command_rate_hz)) + 1), motion.t)
+    positions = np.array([motion.state_at(s)[1] for s in times])
+    times = times + config.hold_s
+    if config.hold_s > 0:
+        times = np.concatenate([[0.0], times])
+        positions = np.vstack([positions[:1], positions])
+    end = times[-1] + config.settle_s + 1.0
+    times = np.append(times, end)
+    positions = np.vstack([positions, positions[-1:]])
+    return PiecewisePolynomial.FirstOrderHold(times, positions.T)
+
+
+def simulate_plan(document: dict, config: SimConfig | None = None) -> Simulation:
+    """Replay the plan ``document`` open loop and measure how far the slider ends from the goal.
+
+    Raises:
+        InputError: the plan is malformed or the slider starts off the table's reach.
+    """
+    from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+    from pydrake.systems.analysis import Simulator
+
+    config = config or SimConfig()
+    motion = PlanMotion.from_document(document)
+    scene = build_scene(document, config, _command(motion, config))
+    simulator = Simulator(scene.diagram)
+    context = simulator.get_mutable_context()
+    plant_context = scene.plant.GetMyMutableContextFromRoot(context)
+    x0, y0, theta0 = motion.q[0]
+    start_height = 0.5 * config.slider_height_m
+    scene.plant.SetFreeBodyPose(plant_context, scene.slider, RigidTransform(RotationMatrix.MakeZRotation(theta0), [x0, y0, start_height]))
+    for joint, value in zip(scene.joints, motion.p[0]):
+        joint.set_translation(plant_context, float(value))
+
+    duration = config.hold_s + motion.t[-1] + config.settle_s
+    samples = np.arange(0.0, duration + 0.5 * config.sample_period_s, config.sample_period_s)
+    log.info("simulating %.1f s of plan (+%.1f s hold, %.1f s settle) at dt = %g s", motion.t[-1], config.hold_s, config.settle_s, config.time_step_s)
+    started = time.perf_counter()
+    slider, pusher, tilt = [], [], 0.0
+    report_every = max(1, len(samples) // 10)
+    for k, t in enumerate(samples):
+        simulator.AdvanceTo(float(t))
+        X_WS = scene.plant.EvalBodyPoseInWorld(plant_context, scene.slider)
+        rpy = RollPitchYaw(X_WS.rotation())
+        slider.append([*X_WS.translation()[:2], rpy.yaw_angle()])
+        pusher.append([joint.get_translation(plant_context) for joint in scene.joints])
+        tilt = max(tilt, abs(rpy.roll_angle()), abs(rpy.pitch_angle()))
+        if k % report_every == 0:
+            log.info("  t = %.2f s of %.2f s", t, duration)
+    wall = time.perf_counter() - started
+    slider = np.array(slider)
+    slider[:, 2] = np.unwrap(np.concatenate([[theta0], slider[:, 2]]))[1:]
+    pusher = np.array(pusher)
+    plan_states = [motion.state_at(max(0.0, t - config.hold_s)) for t in samples]
+    slider_plan = np.array([s[0] for s in plan_states])
+    pusher_plan = np.array([s[1] for s in plan_states])
+    check_finite("simulated slider poses", slider, "simulation")
+    metrics = _metrics(slider, pusher, slider_plan, pusher_plan, motion.goal, tilt)
+    metrics.update(wall_time_s=wall, simulated_time_s=float(samples[-1]))
+    log.info(
+        "open loop: final error %.1f mm, %.2f deg; largest deviation from the plan %.1f mm, %.2f deg (%.1f s wall)",
+        1e3 * metrics["final_position_error_m"],
+        math.degrees(metrics["final_angle_error_rad"]),
+        1e3 * metrics["max_position_deviation_m"],
+        math.degrees(metrics["max_angle_deviation_rad"]),
+        wall,
+    )
+    return Simulation(samples, slider, pusher, slider_plan, pusher_plan, metrics, config)
+
+
+def _metrics(slider, pusher, slider_plan, pusher_plan, goal, tilt) -> dict:
+    deviation = np.linalg.norm(slider[:, :2] - slider_plan[:, :2], axis=1)
+    angle_deviation = np.abs(_wrap(slider[:, 2] - slider_plan[:, 2]))
+    return {
+        "final_position_error_m": float(np.linalg.norm(slider[-1, :2] - goal[:2])),
+        "final_angle_error_rad": float(abs(_wrap(slider[-1, 2] - goal[2]))),
+        "max_position_deviation_m": float(deviation.max()),
+        "max_angle_deviation_rad": float(angle_deviation.max()),
+        "max_pusher_tracking_error_m": float(np.linalg.norm(pusher - pusher_plan, axis=1).max()),
+        "max_tilt_rad": float(tilt),
+    }
