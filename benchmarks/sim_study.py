@@ -1,0 +1,199 @@
+"""Open-loop Drake replay of planned pushes: how close to the goal does the slider end?
+
+For every selected instance (default: the 120 public instances) a worker process plans
+with the default settings and replays the plan open loop in Drake
+(:func:`contactplan.sim.simulate_plan`: compliant slider on a rigid table, PD-driven
+pusher following the plan's motion). Per slider: final position / angle error against
+the goal, the largest deviation from the planned slider pose, and how many plans end
+within 1 cm and 5° of the goal.
+
+Writes ``benchmarks/results/sim_study.{json,csv,md,png}`` (override with --out-dir and --tag).
+
+Usage::
+
+    python benchmarks/sim_study.py [--sliders box tee] [--limit N] [--workers 2] [--instances FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import logging
+import math
+import os
+import statistics
+import sys
+import time
+import traceback
+from pathlib import Path
+
+from runinfo import (
+    Checkpoint,
+    add_instance_arguments,
+    finish,
+    run_in_workers,
+    run_meta,
+    save_figure,
+    selected_instances,
+    setup_run,
+    source_drift,
+    source_fingerprint,
+)
+
+HERE = Path(__file__).resolve().parent
+WITHIN_M, WITHIN_RAD = 0.01, math.radians(5.0)
+
+log = logging.getLogger("sim_study")
+
+
+def run_one(instance, description) -> dict:
+    """Plan and replay one instance; never raises (failures are reported)."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    import pydrake.common  # noqa: F401  (configures the "drake" logger; quiet it after)
+
+    logging.getLogger("drake").setLevel(logging.ERROR)
+    from contactplan.pushing.batch import resolve_slider
+    from contactplan.pushing.planner import PushingPlanner
+    from contactplan.pushing.problem import PushingProblem
+    from contactplan.sim import simulate_plan
+
+    entry = {"index": instance.index, "slider": instance.slider_name, "success": False, "error": None,
+             "source_sha1": source_fingerprint()}
+    try:
+        slider = resolve_slider(instance.slider_name, description)
+        problem = PushingProblem(slider, instance.start, instance.goal, instance.pusher_start, instance.pusher_goal)
+        plan = PushingPlanner().plan(problem)
+        simulation = simulate_plan(plan.document)
+        entry.update(success=True, plan_time_s=plan.stats["times"]["total"], gap=plan.gap, **simulation.metrics)
+    except Exception as exc:  # reported, never fatal: a failure is a data point
+        entry["error"] = f"{type(exc).__name__}: {exc}"
+        log.debug("%s", traceback.format_exc())
+    return entry
+
+
+def _median(values) -> float:
+    values = [v for v in values if v is not None and math.isfinite(v)]
+    return statistics.median(values) if values else float("nan")
+
+
+def summarize(entries: list[dict]) -> list[dict]:
+    rows = []
+    for group in list(dict.fromkeys(e["slider"] for e in entries)) + ["all"]:
+        runs = [e for e in entries if group == "all" or e["slider"] == group]
+        ok = [e for e in runs if e["success"]]
+        pos = [1e3 * e["final_position_error_m"] for e in ok]
+        ang = [math.degrees(e["final_angle_error_rad"]) for e in ok]
+        rows.append(
+            {
+                "slider": group,
+                "instances": len(runs),
+                "simulated": len(ok),
+                "within": sum(e["final_position_error_m"] <= WITHIN_M and e["final_angle_error_rad"] <= WITHIN_RAD for e in ok),
+                "position_median_mm": _median(pos),
+                "position_max_mm": max(pos, default=float("nan")),
+                "angle_median_deg": _median(ang),
+                "angle_max_deg": max(ang, default=float("nan")),
+                "deviation_median_mm": _median([1e3 * e["max_position_deviation_m"] for e in ok]),
+                "tracking_max_mm": max((1e3 * e["max_pusher_tracking_error_m"] for e in ok), default=float("nan")),
+                "sim_wall_median_s": _median([e["wall_time_s"] for e in ok]),
+            }
+        )
+    return rows
+
+
+def markdown_table(rows: list[dict]) -> str:
+    head = (
+        "| slider | simulated / n | within 1 cm and 5° | final position error median / max (mm) | "
+        "final angle error median / max (°) | largest deviation from plan, median (mm) | "
+        "pusher tracking max (mm) | sim wall time median (s) |\n|---|---|---|---|---|---|---|---|\n"
+    )
+    lines = [
+        f"| {r['slider']} | {r['simulated']} / {r['instances']} | {r['within']} / {r['simulated']} "
+        f"| {r['position_median_mm']:.1f} / {r['position_max_mm']:.1f} | {r['angle_median_deg']:.1f} / {r['angle_max_deg']:.1f} "
+        f"| {r['deviation_median_mm']:.1f} | {r['tracking_max_mm']:.2f} | {r['sim_wall_median_s']:.1f} |"
+        for r in rows
+    ]
+    return head + "\n".join(lines) + "\n"
+
+
+def plot(entries: list[dict], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.5, 4.8))
+    for slider in dict.fromkeys(e["slider"] for e in entries):
+        ok = [e for e in entries if e["slider"] == slider and e["success"]]
+        ax.scatter([1e3 * e["final_position_error_m"] for e in ok], [math.degrees(e["final_angle_error_rad"]) for e in ok],
+                   s=18, label=slider)
+    ax.axvline(1e3 * WITHIN_M, color="k", lw=0.8, ls="--")
+    ax.axhline(math.degrees(WITHIN_RAD), color="k", lw=0.8, ls="--")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("final position error (mm)")
+    ax.set_ylabel("final angle error (°)")
+    ax.set_title("open-loop replay in Drake: slider at the end vs goal")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=7)
+    save_figure(fig, path)
+
+
+def write_csv(path: Path, entries: list[dict]) -> None:
+    cols = ["index", "slider", "success", "gap", "plan_time_s", "final_position_error_m", "final_angle_error_rad",
+            "max_position_deviation_m", "max_angle_deviation_rad", "max_pusher_tracking_error_m", "max_tilt_rad",
+            "wall_time_s", "error"]
+    with open(path, "w", newline="") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(cols)
+        for e in entries:
+            writer.writerow([e.get(c) for c in cols])
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_instance_arguments(parser)
+    parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--out-dir", type=Path, default=HERE / "results")
+    parser.add_argument("--tag", default="sim_study", help="file stem of the results")
+    args = parser.parse_args(argv)
+    setup_run()
+    started = time.time()
+    descriptions, instances = selected_instances(args)
+    log.info("%d instances on %d worker(s)", len(instances), args.workers)
+
+    def crashed(inst, exc):
+        return {"index": inst.index, "slider": inst.slider_name, "success": False, "error": repr(exc)}
+
+    def report(inst, entry):
+        if entry["success"]:
+            log.info("instance %3d %-9s final error %.1f mm, %.1f deg", inst.index, inst.slider_name,
+                     1e3 * entry["final_position_error_m"], math.degrees(entry["final_angle_error_rad"]))
+        else:
+            log.info("instance %3d %-9s FAILED: %s", inst.index, inst.slider_name, entry["error"])
+
+    partial = Checkpoint(args.out_dir / f"{args.tag}.partial.jsonl")
+    jobs = [(inst, (inst, descriptions.get(inst.slider_name))) for inst in instances]
+    entries = run_in_workers(run_one, jobs, args.workers, partial, "sim study", crashed, report)
+    entries.sort(key=lambda e: e["index"])
+    rows = summarize(entries)
+    meta = run_meta(argv, args.workers, started)
+    drift = source_drift(meta, entries)
+    meta.update(instances=str(args.instances), limit=args.limit, sliders=args.sliders)
+    stem = args.out_dir / args.tag
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    stem.with_suffix(".json").write_text(json.dumps({"meta": meta, "summary": rows, "entries": entries}, indent=1, default=float))
+    write_csv(stem.with_suffix(".csv"), entries)
+    table = markdown_table(rows)
+    stem.with_suffix(".md").write_text(
+        f"# Open-loop simulation study\n\nRun {meta['date']} on {meta['machine']}, drake {meta['drake']}, "
+        f"{args.workers} worker(s), wall time {meta['wall_time_s']:.0f} s.\n\nCommand: `{meta['command']}`\n\n" + drift + table
+    )
+    plot(entries, stem.with_suffix(".png"))
+    return finish(partial, stem, table)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
