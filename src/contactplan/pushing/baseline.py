@@ -221,7 +221,7 @@ class _Transcription:
         self.mu = cfg.physics.friction_pusher
         self.outline = problem.slider.outline / rho
         all_faces = _faces(self.outline)
-        spans = {f.index: contact_range(problem.slider, f.index, cfg.physics.pusher_radius_m) for f in all_faces}
+        spans = {f.index: contact_range(problem.slider, f.index, cfg.physics.pusher_radius_m, cfg.contact_margin_m) for f in all_faces}
         self.faces = [f for f in all_faces if spans[f.index] is not None]
         if not self.faces:
             raise InputError(f"no face of slider {problem.slider.name!r} can be touched by the pusher.")

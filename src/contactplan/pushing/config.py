@@ -93,6 +93,10 @@ class PushingConfig:
         workspace_m: side length of the square workspace centred at the origin (m).
         max_step_rotation_rad: largest slider rotation between two knots (rad, < π/2).
         max_step_translation_m: largest slider translation between two knots (m).
+        contact_margin_m: distance the contact point keeps from both ends of a face (m;
+            at most a quarter of the face's contact range). Plans pushing right at a
+            corner are optimal on paper but slip off it in simulation (benchmarks/
+            RESULTS.md, simulation study); one pusher radius keeps them executable.
         relaxation: products and sparsity of the SDP relaxation of face-contact modes.
         solver: conic solver for the GCS relaxation and restrictions.
         num_paths: candidate paths drawn from the relaxed flows and rounded.
@@ -123,6 +127,7 @@ class PushingConfig:
     workspace_m: float = 0.6
     max_step_rotation_rad: float = math.pi / 3
     max_step_translation_m: float = 0.2
+    contact_margin_m: float = 0.015
     relaxation: RelaxationOptions = field(default_factory=RelaxationOptions)
     solver: SolverChoice = field(default_factory=SolverChoice)
     num_paths: int = 5
@@ -153,6 +158,8 @@ class PushingConfig:
             max_step_translation_m=self.max_step_translation_m,
             pusher_speed_mps=self.pusher_speed_mps,
         )
+        if not (isinstance(self.contact_margin_m, (int, float)) and math.isfinite(self.contact_margin_m) and self.contact_margin_m >= 0):
+            raise InputError(f"PushingConfig.contact_margin_m must be a non-negative finite number; got {self.contact_margin_m!r}.")
         if not (0 < self.max_step_rotation_rad < math.pi / 2):
             raise InputError(
                 f"PushingConfig.max_step_rotation_rad must lie in (0, π/2); got {self.max_step_rotation_rad!r}."

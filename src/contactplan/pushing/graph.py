@@ -93,7 +93,7 @@ def face_modes(problem: PushingProblem) -> list[FaceContactMode]:
     R = cfg.physics.pusher_radius_m
     modes = []
     for i in range(slider.num_faces):
-        span = contact_range(slider, i, R)
+        span = contact_range(slider, i, R, cfg.contact_margin_m)
         if span is None:
             continue
         v0, v1 = slider.face(i)

@@ -131,10 +131,15 @@ def region_adjacency(regions: list[Region]) -> list[tuple[int, int]]:
     ]
 
 
-def contact_range(slider: Slider, face: int, radius: float, tol: float = 1e-7) -> tuple[float, float] | None:
-    """[a_lo, a_hi] of face positions where the pusher touches ``face`` without penetrating.
+def contact_range(
+    slider: Slider, face: int, radius: float, margin_m: float = 0.0, tol: float = 1e-7
+) -> tuple[float, float] | None:
+    """[a_lo, a_hi] (fractions of the face from its first vertex) of face positions where the
+    pusher touches ``face`` without penetrating, ``margin_m`` in from both ends.
 
-    Returns None when no position of the face can be touched by the pusher.
+    The margin keeps pushes off the corners, where a slightly displaced pusher slips onto
+    the next face; it is capped at a quarter of the range, so every touchable face stays
+    touchable. Returns None when no position of the face can be touched by the pusher.
     """
     a, b = slider.face(face)
     n = slider.face_normal(face)
@@ -165,4 +170,7 @@ def contact_range(slider: Slider, face: int, radius: float, tol: float = 1e-7) -
 
     lo = samples[lo_i] if lo_i == 0 else refine(samples[lo_i], samples[lo_i - 1])
     hi = samples[hi_i] if hi_i == len(samples) - 1 else refine(samples[hi_i], samples[hi_i + 1])
-    return (float(lo), float(hi)) if hi - lo > 1e-6 else None
+    if hi - lo <= 1e-6:
+        return None
+    inset = min(margin_m / float(np.linalg.norm(b - a)), 0.25 * (hi - lo))
+    return float(lo + inset), float(hi - inset)
