@@ -1,11 +1,12 @@
-"""Open-loop Drake replay of planned pushes: how close to the goal does the slider end?
+"""Planned pushes executed in Drake, open loop and closed loop: how close to the goal?
 
 For every selected instance (default: the 120 public instances) a worker process plans
-with the default settings and replays the plan open loop in Drake
+with the default settings and executes the plan in Drake twice: replayed open loop
 (:func:`contactplan.sim.simulate_plan`: compliant slider on a rigid table, PD-driven
-pusher following the plan's motion). Per slider: final position / angle error against
-the goal, the largest deviation from the planned slider pose, and how many plans end
-within 1 cm and 5° of the goal.
+pusher following the plan's motion) and tracked by the hybrid MPC
+(:func:`contactplan.sim.simulate_closed_loop`). Per slider and mode: final position /
+angle error against the goal, the largest deviation from the planned slider pose, and
+how many executions end within 1 cm and 5° of the goal.
 
 Writes ``benchmarks/results/sim_study.{json,csv,md,png}`` (override with --out-dir and --tag).
 
@@ -43,6 +44,7 @@ from runinfo import (
 
 HERE = Path(__file__).resolve().parent
 WITHIN_M, WITHIN_RAD = 0.01, math.radians(5.0)
+MODES = {"open_loop": "open", "closed_loop": "closed"}
 
 log = logging.getLogger("sim_study")
 
@@ -56,7 +58,7 @@ def run_one(instance, description) -> dict:
     from contactplan.pushing.batch import resolve_slider
     from contactplan.pushing.planner import PushingPlanner
     from contactplan.pushing.problem import PushingProblem
-    from contactplan.sim import simulate_plan
+    from contactplan.sim import simulate_closed_loop, simulate_plan
 
     entry = {"index": instance.index, "slider": instance.slider_name, "success": False, "error": None,
              "source_sha1": source_fingerprint()}
@@ -64,8 +66,12 @@ def run_one(instance, description) -> dict:
         slider = resolve_slider(instance.slider_name, description)
         problem = PushingProblem(slider, instance.start, instance.goal, instance.pusher_start, instance.pusher_goal)
         plan = PushingPlanner().plan(problem)
-        simulation = simulate_plan(plan.document)
-        entry.update(success=True, plan_time_s=plan.stats["times"]["total"], gap=plan.gap, **simulation.metrics)
+        entry.update(plan_time_s=plan.stats["times"]["total"], gap=plan.gap)
+        for mode, simulate in MODES.items():
+            metrics = dict((simulate_plan if simulate == "open" else simulate_closed_loop)(plan.document).metrics)
+            metrics.pop("mpc_families", None)
+            entry[mode] = metrics
+        entry["success"] = True
     except Exception as exc:  # reported, never fatal: a failure is a data point
         entry["error"] = f"{type(exc).__name__}: {exc}"
         log.debug("%s", traceback.format_exc())
@@ -79,39 +85,40 @@ def _median(values) -> float:
 
 def summarize(entries: list[dict]) -> list[dict]:
     rows = []
-    for group in list(dict.fromkeys(e["slider"] for e in entries)) + ["all"]:
-        runs = [e for e in entries if group == "all" or e["slider"] == group]
-        ok = [e for e in runs if e["success"]]
-        pos = [1e3 * e["final_position_error_m"] for e in ok]
-        ang = [math.degrees(e["final_angle_error_rad"]) for e in ok]
-        rows.append(
-            {
-                "slider": group,
-                "instances": len(runs),
-                "simulated": len(ok),
-                "within": sum(e["final_position_error_m"] <= WITHIN_M and e["final_angle_error_rad"] <= WITHIN_RAD for e in ok),
-                "position_median_mm": _median(pos),
-                "position_max_mm": max(pos, default=float("nan")),
-                "angle_median_deg": _median(ang),
-                "angle_max_deg": max(ang, default=float("nan")),
-                "deviation_median_mm": _median([1e3 * e["max_position_deviation_m"] for e in ok]),
-                "tracking_max_mm": max((1e3 * e["max_pusher_tracking_error_m"] for e in ok), default=float("nan")),
-                "sim_wall_median_s": _median([e["wall_time_s"] for e in ok]),
-            }
-        )
+    for mode in MODES:
+        for group in list(dict.fromkeys(e["slider"] for e in entries)) + ["all"]:
+            runs = [e for e in entries if group == "all" or e["slider"] == group]
+            ok = [e[mode] for e in runs if e["success"]]
+            pos = [1e3 * m["final_position_error_m"] for m in ok]
+            ang = [math.degrees(m["final_angle_error_rad"]) for m in ok]
+            rows.append(
+                {
+                    "mode": mode,
+                    "slider": group,
+                    "instances": len(runs),
+                    "simulated": len(ok),
+                    "within": sum(m["final_position_error_m"] <= WITHIN_M and m["final_angle_error_rad"] <= WITHIN_RAD for m in ok),
+                    "position_median_mm": _median(pos),
+                    "position_max_mm": max(pos, default=float("nan")),
+                    "angle_median_deg": _median(ang),
+                    "angle_max_deg": max(ang, default=float("nan")),
+                    "deviation_median_mm": _median([1e3 * m["max_position_deviation_m"] for m in ok]),
+                    "sim_wall_median_s": _median([m["wall_time_s"] for m in ok]),
+                }
+            )
     return rows
 
 
 def markdown_table(rows: list[dict]) -> str:
     head = (
-        "| slider | simulated / n | within 1 cm and 5° | final position error median / max (mm) | "
-        "final angle error median / max (°) | largest deviation from plan, median (mm) | "
-        "pusher tracking max (mm) | sim wall time median (s) |\n|---|---|---|---|---|---|---|---|\n"
+        "| mode | slider | simulated / n | within 1 cm and 5° | final position error median / max (mm) | "
+        "final angle error median / max (°) | largest deviation from plan, median (mm) | sim wall time median (s) |\n"
+        "|---|---|---|---|---|---|---|---|\n"
     )
     lines = [
-        f"| {r['slider']} | {r['simulated']} / {r['instances']} | {r['within']} / {r['simulated']} "
+        f"| {r['mode'].replace('_', ' ')} | {r['slider']} | {r['simulated']} / {r['instances']} | {r['within']} / {r['simulated']} "
         f"| {r['position_median_mm']:.1f} / {r['position_max_mm']:.1f} | {r['angle_median_deg']:.1f} / {r['angle_max_deg']:.1f} "
-        f"| {r['deviation_median_mm']:.1f} | {r['tracking_max_mm']:.2f} | {r['sim_wall_median_s']:.1f} |"
+        f"| {r['deviation_median_mm']:.1f} | {r['sim_wall_median_s']:.1f} |"
         for r in rows
     ]
     return head + "\n".join(lines) + "\n"
@@ -123,32 +130,33 @@ def plot(entries: list[dict], path: Path) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(6.5, 4.8))
-    for slider in dict.fromkeys(e["slider"] for e in entries):
-        ok = [e for e in entries if e["slider"] == slider and e["success"]]
-        ax.scatter([1e3 * e["final_position_error_m"] for e in ok], [math.degrees(e["final_angle_error_rad"]) for e in ok],
-                   s=18, label=slider)
-    ax.axvline(1e3 * WITHIN_M, color="k", lw=0.8, ls="--")
-    ax.axhline(math.degrees(WITHIN_RAD), color="k", lw=0.8, ls="--")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("final position error (mm)")
-    ax.set_ylabel("final angle error (°)")
-    ax.set_title("open-loop replay in Drake: slider at the end vs goal")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), sharex=True, sharey=True)
+    for ax, mode in zip(axes, MODES):
+        for slider in dict.fromkeys(e["slider"] for e in entries):
+            ok = [e[mode] for e in entries if e["slider"] == slider and e["success"]]
+            ax.scatter([max(1e-2, 1e3 * m["final_position_error_m"]) for m in ok],
+                       [max(1e-2, math.degrees(m["final_angle_error_rad"])) for m in ok], s=18, label=slider)
+        ax.axvline(1e3 * WITHIN_M, color="k", lw=0.8, ls="--")
+        ax.axhline(math.degrees(WITHIN_RAD), color="k", lw=0.8, ls="--")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("final position error (mm)")
+        ax.set_title(f"{mode.replace('_', ' ')}: slider at the end vs goal")
+        ax.grid(alpha=0.3, which="both")
+    axes[0].set_ylabel("final angle error (°)")
+    axes[0].legend(fontsize=7)
     save_figure(fig, path)
 
 
 def write_csv(path: Path, entries: list[dict]) -> None:
-    cols = ["index", "slider", "success", "gap", "plan_time_s", "final_position_error_m", "final_angle_error_rad",
-            "max_position_deviation_m", "max_angle_deviation_rad", "max_pusher_tracking_error_m", "max_tilt_rad",
-            "wall_time_s", "error"]
+    metrics = ["final_position_error_m", "final_angle_error_rad", "max_position_deviation_m", "max_angle_deviation_rad",
+               "max_tilt_rad", "wall_time_s"]
     with open(path, "w", newline="") as fh:
         writer = csv.writer(fh)
-        writer.writerow(cols)
+        writer.writerow(["index", "slider", "success", "gap", "plan_time_s"] + [f"{m}_{k}" for m in MODES for k in metrics] + ["error"])
         for e in entries:
-            writer.writerow([e.get(c) for c in cols])
+            values = [(e.get(m) or {}).get(k) for m in MODES for k in metrics]
+            writer.writerow([e["index"], e["slider"], e["success"], e.get("gap"), e.get("plan_time_s")] + values + [e.get("error")])
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -169,8 +177,10 @@ def main(argv: list[str] | None = None) -> int:
 
     def report(inst, entry):
         if entry["success"]:
-            log.info("instance %3d %-9s final error %.1f mm, %.1f deg", inst.index, inst.slider_name,
-                     1e3 * entry["final_position_error_m"], math.degrees(entry["final_angle_error_rad"]))
+            o, c = entry["open_loop"], entry["closed_loop"]
+            log.info("instance %3d %-9s final error open loop %.1f mm, %.1f deg; closed loop %.1f mm, %.1f deg",
+                     inst.index, inst.slider_name, 1e3 * o["final_position_error_m"], math.degrees(o["final_angle_error_rad"]),
+                     1e3 * c["final_position_error_m"], math.degrees(c["final_angle_error_rad"]))
         else:
             log.info("instance %3d %-9s FAILED: %s", inst.index, inst.slider_name, entry["error"])
 
@@ -188,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     write_csv(stem.with_suffix(".csv"), entries)
     table = markdown_table(rows)
     stem.with_suffix(".md").write_text(
-        f"# Open-loop simulation study\n\nRun {meta['date']} on {meta['machine']}, drake {meta['drake']}, "
+        f"# Simulation study: open and closed loop\n\nRun {meta['date']} on {meta['machine']}, drake {meta['drake']}, "
         f"{args.workers} worker(s), wall time {meta['wall_time_s']:.0f} s.\n\nCommand: `{meta['command']}`\n\n" + drift + table
     )
     plot(entries, stem.with_suffix(".png"))

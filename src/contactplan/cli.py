@@ -154,8 +154,9 @@ def _run_check(args) -> int:
 
 
 def _add_simulate(sub) -> None:
-    p = sub.add_parser("simulate", help="replay a pushing plan in a Drake simulation (open loop)")
+    p = sub.add_parser("simulate", help="execute a pushing plan in a Drake simulation (open loop or hybrid MPC)")
     p.add_argument("plan", type=Path)
+    p.add_argument("--closed-loop", action="store_true", help="track the plan with the hybrid MPC instead of replaying it")
     p.add_argument("--out", type=Path, default=None, help="output directory (default: the plan's folder)")
     p.add_argument("--time-step", type=float, default=None, help="plant time step in s (default 1e-3)")
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure")
@@ -163,21 +164,22 @@ def _add_simulate(sub) -> None:
 
 def _run_simulate(args) -> int:
     from contactplan.pushing.plan import Plan
-    from contactplan.sim import SimConfig, simulate_plan
+    from contactplan.sim import SimConfig, simulate_closed_loop, simulate_plan
 
     plan = Plan.load(args.plan)
     config = SimConfig() if args.time_step is None else SimConfig(time_step_s=args.time_step)
-    simulation = simulate_plan(plan.document, config)
+    simulation = (simulate_closed_loop if args.closed_loop else simulate_plan)(plan.document, config)
     out = args.out if args.out is not None else args.plan.parent
     out.mkdir(parents=True, exist_ok=True)
+    stem = "sim_closed_loop" if args.closed_loop else "sim"
     document = simulation.to_json()
-    (out / "sim.json").write_text(json.dumps(document))
-    log.info("wrote %s", out / "sim.json")
+    (out / f"{stem}.json").write_text(json.dumps(document))
+    log.info("wrote %s", out / f"{stem}.json")
     if not args.no_media:
         from contactplan.viz.simulation import plot_simulation
 
-        plot_simulation(plan.document, document, out / "sim.png")
-    print(json.dumps({"simulation": str(out / "sim.json"), **simulation.metrics}))
+        plot_simulation(plan.document, document, out / f"{stem}.png")
+    print(json.dumps({"simulation": str(out / f"{stem}.json"), **simulation.metrics}))
     return 0
 
 

@@ -1,11 +1,14 @@
 """Drake simulation of pushing plans.
 
 :func:`simulate_plan` replays a plan open loop in a MultibodyPlant (compliant
-hydroelastic slider on a rigid table, PD-driven pusher) and reports how far the
-slider ends from the goal and from the plan along the way.
+hydroelastic slider on a rigid table, PD-driven pusher); :func:`simulate_closed_loop`
+tracks it with a hybrid MPC on the quasi-static pusher–slider model. Both report how
+far the slider ends from the goal and from the plan along the way.
 """
 
+from contactplan.sim.closed_loop import simulate_closed_loop
+from contactplan.sim.mpc import MPCConfig
 from contactplan.sim.open_loop import Simulation, simulate_plan
 from contactplan.sim.scene import SimConfig
 
-__all__ = ["SimConfig", "Simulation", "simulate_plan"]
+__all__ = ["MPCConfig", "SimConfig", "Simulation", "simulate_closed_loop", "simulate_plan"]

@@ -43,6 +43,7 @@ class PlanMotion:
     p: np.ndarray
     contact: np.ndarray
     goal: np.ndarray
+    faces: tuple[int | None, ...] = ()
 
     @classmethod
     def from_document(cls, document: dict) -> "PlanMotion":
@@ -53,6 +54,7 @@ class PlanMotion:
             p = np.array([k["pusher"] for k in knots], dtype=float).reshape(-1, 2)
             f = np.array([k["force"] for k in knots], dtype=float).reshape(-1, 2)
             goal = np.asarray(document["goal"], dtype=float).reshape(3)
+            faces = tuple(None if k.get("contact_face") is None else int(k["contact_face"]) for k in knots)
             for key in ("mass", "pusher_radius", "friction", "slider"):
                 document[key]
         except (KeyError, TypeError, ValueError) as exc:
@@ -63,7 +65,7 @@ class PlanMotion:
             check_finite(name, values, "pushing plan")
         if np.any(np.diff(t) < 0) or t[-1] <= t[0]:
             raise InputError("knot times of the pushing plan must increase.")
-        return cls(t - t[0], q, p, contact_intervals(f), goal)
+        return cls(t - t[0], q, p, contact_intervals(f), goal, faces)
 
     def state_at(self, time_s: float) -> tuple[np.ndarray, np.ndarray]:
         pose, pusher, _ = interpolate_knots(self.t, self.q, self.p, self.contact, time_s)
@@ -82,6 +84,7 @@ class Simulation:
         pusher_plan: (M, 2) the commanded pusher centre.
         metrics: final and largest errors (see module docstring), tilt, times.
         config: the simulation parameters.
+        mode: ``"open_loop"`` or ``"closed_loop"``.
     """
 
     t: np.ndarray
@@ -91,11 +94,12 @@ class Simulation:
     pusher_plan: np.ndarray
     metrics: dict
     config: SimConfig = field(default_factory=SimConfig)
+    mode: str = "open_loop"
 
     def to_json(self) -> dict:
         return {
             "format": SIM_FORMAT,
-            "mode": "open_loop",
+            "mode": self.mode,
             "metrics": self.metrics,
             "config": asdict(self.config),
             "t": self.t.tolist(),
@@ -112,6 +116,7 @@ def _command(motion: PlanMotion, config: SimConfig):
     from pydrake.trajectories import PiecewisePolynomial
 
     times = np.union1d(np.linspace(0.0, motion.t[-1], int(math.ceil(motion.t[-1] * config.command_rate_hz)) + 1), motion.t)
+    times = times[np.concatenate([[True], np.diff(times) > 1e-6])]
     positions = np.array([motion.state_at(s)[1] for s in times])
     times = times + config.hold_s
     if config.hold_s > 0:
@@ -123,64 +128,100 @@ def _command(motion: PlanMotion, config: SimConfig):
     return PiecewisePolynomial.FirstOrderHold(times, positions.T)
 
 
+def place(scene, motion: PlanMotion, config: SimConfig):
+    """A simulator with the slider at the plan's start pose and the pusher at its start."""
+    from pydrake.math import RigidTransform, RotationMatrix
+    from pydrake.systems.analysis import Simulator
+
+    simulator = Simulator(scene.diagram)
+    plant_context = scene.plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    x0, y0, theta0 = motion.q[0]
+    pose = RigidTransform(RotationMatrix.MakeZRotation(theta0), [x0, y0, 0.5 * config.slider_height_m])
+    scene.plant.SetFreeBodyPose(plant_context, scene.slider, pose)
+    for joint, value in zip(scene.joints, motion.p[0]):
+        joint.set_translation(plant_context, float(value))
+    return simulator, plant_context
+
+
+class Recorder:
+    """Samples the slider pose and the pusher centre while a simulation runs."""
+
+    def __init__(self, scene, plant_context, theta0: float) -> None:
+        self.scene, self.context, self.theta0 = scene, plant_context, theta0
+        self.t, self.slider, self.pusher, self.tilt = [], [], [], 0.0
+
+    def pose(self) -> np.ndarray:
+        """Current (x, y, θ) of the slider in W (θ in (−π, π])."""
+        from pydrake.math import RollPitchYaw
+
+        X_WS = self.scene.plant.EvalBodyPoseInWorld(self.context, self.scene.slider)
+        return np.array([*X_WS.translation()[:2], RollPitchYaw(X_WS.rotation()).yaw_angle()])
+
+    def pusher_position(self) -> np.ndarray:
+        return np.array([joint.get_translation(self.context) for joint in self.scene.joints])
+
+    def sample(self, t: float) -> None:
+        from pydrake.math import RollPitchYaw
+
+        X_WS = self.scene.plant.EvalBodyPoseInWorld(self.context, self.scene.slider)
+        rpy = RollPitchYaw(X_WS.rotation())
+        self.t.append(t)
+        self.slider.append([*X_WS.translation()[:2], rpy.yaw_angle()])
+        self.pusher.append(self.pusher_position())
+        self.tilt = max(self.tilt, abs(rpy.roll_angle()), abs(rpy.pitch_angle()))
+
+    def result(self, motion: PlanMotion, config: SimConfig, wall_s: float, mode: str) -> Simulation:
+        """The recorded run against the plan, with its metrics (and a log line)."""
+        t = np.array(self.t)
+        slider = np.array(self.slider)
+        slider[:, 2] = np.unwrap(np.concatenate([[self.theta0], slider[:, 2]]))[1:]
+        pusher = np.array(self.pusher)
+        check_finite("simulated slider poses", slider, "simulation")
+        plan_states = [motion.state_at(max(0.0, s - config.hold_s)) for s in t]
+        slider_plan = np.array([s[0] for s in plan_states])
+        pusher_plan = np.array([s[1] for s in plan_states])
+        metrics = plan_metrics(slider, slider_plan, motion.goal, self.tilt)
+        metrics.update(wall_time_s=wall_s, simulated_time_s=float(t[-1]))
+        log.info(
+            "%s: final error %.1f mm, %.2f deg; largest deviation from the plan %.1f mm, %.2f deg (%.1f s wall)",
+            mode.replace("_", " "),
+            1e3 * metrics["final_position_error_m"],
+            math.degrees(metrics["final_angle_error_rad"]),
+            1e3 * metrics["max_position_deviation_m"],
+            math.degrees(metrics["max_angle_deviation_rad"]),
+            wall_s,
+        )
+        return Simulation(t, slider, pusher, slider_plan, pusher_plan, metrics, config, mode)
+
+
 def simulate_plan(document: dict, config: SimConfig | None = None) -> Simulation:
     """Replay the plan ``document`` open loop and measure how far the slider ends from the goal.
 
     Raises:
-        InputError: the plan is malformed or the slider starts off the table's reach.
+        InputError: the plan is malformed.
     """
-    from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
-    from pydrake.systems.analysis import Simulator
-
     config = config or SimConfig()
     motion = PlanMotion.from_document(document)
     scene = build_scene(document, config, _command(motion, config))
-    simulator = Simulator(scene.diagram)
-    context = simulator.get_mutable_context()
-    plant_context = scene.plant.GetMyMutableContextFromRoot(context)
-    x0, y0, theta0 = motion.q[0]
-    start_height = 0.5 * config.slider_height_m
-    scene.plant.SetFreeBodyPose(plant_context, scene.slider, RigidTransform(RotationMatrix.MakeZRotation(theta0), [x0, y0, start_height]))
-    for joint, value in zip(scene.joints, motion.p[0]):
-        joint.set_translation(plant_context, float(value))
-
+    simulator, plant_context = place(scene, motion, config)
     duration = config.hold_s + motion.t[-1] + config.settle_s
     samples = np.arange(0.0, duration + 0.5 * config.sample_period_s, config.sample_period_s)
     log.info("simulating %.1f s of plan (+%.1f s hold, %.1f s settle) at dt = %g s", motion.t[-1], config.hold_s, config.settle_s, config.time_step_s)
+    recorder = Recorder(scene, plant_context, float(motion.q[0, 2]))
     started = time.perf_counter()
-    slider, pusher, tilt = [], [], 0.0
     report_every = max(1, len(samples) // 10)
     for k, t in enumerate(samples):
         simulator.AdvanceTo(float(t))
-        X_WS = scene.plant.EvalBodyPoseInWorld(plant_context, scene.slider)
-        rpy = RollPitchYaw(X_WS.rotation())
-        slider.append([*X_WS.translation()[:2], rpy.yaw_angle()])
-        pusher.append([joint.get_translation(plant_context) for joint in scene.joints])
-        tilt = max(tilt, abs(rpy.roll_angle()), abs(rpy.pitch_angle()))
+        recorder.sample(float(t))
         if k % report_every == 0:
             log.info("  t = %.2f s of %.2f s", t, duration)
-    wall = time.perf_counter() - started
-    slider = np.array(slider)
-    slider[:, 2] = np.unwrap(np.concatenate([[theta0], slider[:, 2]]))[1:]
-    pusher = np.array(pusher)
-    plan_states = [motion.state_at(max(0.0, t - config.hold_s)) for t in samples]
-    slider_plan = np.array([s[0] for s in plan_states])
-    pusher_plan = np.array([s[1] for s in plan_states])
-    check_finite("simulated slider poses", slider, "simulation")
-    metrics = _metrics(slider, pusher, slider_plan, pusher_plan, motion.goal, tilt)
-    metrics.update(wall_time_s=wall, simulated_time_s=float(samples[-1]))
-    log.info(
-        "open loop: final error %.1f mm, %.2f deg; largest deviation from the plan %.1f mm, %.2f deg (%.1f s wall)",
-        1e3 * metrics["final_position_error_m"],
-        math.degrees(metrics["final_angle_error_rad"]),
-        1e3 * metrics["max_position_deviation_m"],
-        math.degrees(metrics["max_angle_deviation_rad"]),
-        wall,
-    )
-    return Simulation(samples, slider, pusher, slider_plan, pusher_plan, metrics, config)
+    result = recorder.result(motion, config, time.perf_counter() - started, "open_loop")
+    result.metrics["max_pusher_tracking_error_m"] = float(np.linalg.norm(result.pusher - result.pusher_plan, axis=1).max())
+    return result
 
 
-def _metrics(slider, pusher, slider_plan, pusher_plan, goal, tilt) -> dict:
+def plan_metrics(slider, slider_plan, goal, tilt) -> dict:
+    """Final error against ``goal`` and largest deviation from the plan of a simulated run."""
     deviation = np.linalg.norm(slider[:, :2] - slider_plan[:, :2], axis=1)
     angle_deviation = np.abs(_wrap(slider[:, 2] - slider_plan[:, 2]))
     return {
@@ -188,6 +229,5 @@ def _metrics(slider, pusher, slider_plan, pusher_plan, goal, tilt) -> dict:
         "final_angle_error_rad": float(abs(_wrap(slider[-1, 2] - goal[2]))),
         "max_position_deviation_m": float(deviation.max()),
         "max_angle_deviation_rad": float(angle_deviation.max()),
-        "max_pusher_tracking_error_m": float(np.linalg.norm(pusher - pusher_plan, axis=1).max()),
         "max_tilt_rad": float(tilt),
     }

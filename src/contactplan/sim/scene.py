@@ -143,13 +143,18 @@ def planar_second_moments(outline: np.ndarray) -> tuple[float, float, float]:
 
 @dataclass
 class Scene:
-    """The built diagram and the handles the replay needs."""
+    """The built diagram and the handles the replay needs.
+
+    ``command`` is the pusher's trajectory source, or None when a controller sets the
+    plant's desired-state input itself (``desired_state``, [x, y, ẋ, ẏ] of the pusher).
+    """
 
     diagram: object
     plant: object
     slider: object
     joints: tuple[object, object]
     command: object
+    desired_state: object
 
 
 def _proximity(mu: float, kind: str | None, config: SimConfig):
@@ -173,9 +178,10 @@ def _proximity(mu: float, kind: str | None, config: SimConfig):
     return props
 
 
-def build_scene(document: dict, config: SimConfig, command) -> Scene:
+def build_scene(document: dict, config: SimConfig, command=None) -> Scene:
     """Build the scene for plan ``document``; ``command`` is the pusher's desired state,
-    a pydrake trajectory of p_WP (m) whose value and first derivative drive the PD."""
+    a pydrake trajectory of p_WP (m) whose value and first derivative drive the PD, or
+    None to leave the desired-state input to a controller."""
     from pydrake.geometry import Box, Convex, Cylinder, HalfSpace, Sphere
     from pydrake.math import RigidTransform, RotationMatrix
     from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
@@ -250,6 +256,9 @@ def build_scene(document: dict, config: SimConfig, command) -> Scene:
     for joint in (joint_x, joint_y):
         plant.AddJointActuator(joint.name(), joint).set_controller_gains(gains)
     plant.Finalize()
-    source = builder.AddSystem(TrajectorySource(command, output_derivative_order=1))
-    builder.Connect(source.get_output_port(), plant.get_desired_state_input_port(pusher.model_instance()))
-    return Scene(builder.Build(), plant, slider, (joint_x, joint_y), source)
+    desired = plant.get_desired_state_input_port(pusher.model_instance())
+    source = None
+    if command is not None:
+        source = builder.AddSystem(TrajectorySource(command, output_derivative_order=1))
+        builder.Connect(source.get_output_port(), desired)
+    return Scene(builder.Build(), plant, slider, (joint_x, joint_y), source, desired)

@@ -1,0 +1,177 @@
+"""Hybrid MPC for one face contact: track the plan's slider motion through the pusher's velocity.
+
+At every control step the controller linearizes the pusher–slider model
+(:mod:`contactplan.sim.pusher_slider`) about the plan's reference x̄_k (slider pose and
+contact position at t + k h) and the nominal input ū_k, and solves one QP per *family
+of modes* (Hogan & Rodriguez's "family of modes"): sticking over the whole horizon, or
+sliding + / sliding − for the first ``slide_steps`` steps and sticking after. With
+δ_k = x_k − x̄_k and μ_k = u_k − ū_k the prediction is
+
+    δ_{k+1} = (I + h A_k) δ_k + h B_k μ_k + (x̄_k + h G(x̄_k) ū_k − x̄_{k+1}),
+
+A_k = ∂(G(x) ū_k)/∂x at x̄_k (finite differences), B_k = G(x̄_k), and the QP is
+
+    min Σ_k δ_kᵀ Q δ_k + μ_kᵀ R μ_k   (Q ×``terminal_weight`` at the last step)
+    s.t. sticking steps: C(ā) u_k ≥ 0 (inside the friction cone scaled by ``mu_margin``),
+         sliding ± steps: u_n ≥ 0 and ±ȧ_k ≥ 0,
+         |u_k| ≤ ``max_speed_mps`` per component, u_n ≥ 0, a_k on the face.
+
+The first input of the cheapest family is applied (none feasible: the pusher stops);
+the horizon shrinks to the end of the contact phase, so the last step tracks the pose
+the plan leaves the face in.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from contactplan.sim.pusher_slider import FaceModel
+
+
+@dataclass(frozen=True)
+class MPCConfig:
+    """Weights and limits of the controller (SI units in the names).
+
+    Attributes:
+        control_period_s: time between two control updates.
+        step_s: prediction step h.
+        horizon_steps: prediction steps N (fewer near the end of a contact phase).
+        position_tolerance_m: slider position error that costs as much as ...
+        angle_tolerance_rad: ... this angle error, ...
+        contact_tolerance_m: ... this contact-position error, ...
+        speed_tolerance_mps: ... and this deviation of the pusher's velocity from nominal.
+        terminal_weight: multiplier of Q at the last prediction step.
+        slide_steps: leading steps of the sliding families.
+        mu_margin: fraction of the friction coefficient the sticking family may use.
+        max_speed_mps: bound on each component of the pusher's velocity.
+    """
+
+    control_period_s: float = 0.05
+    step_s: float = 0.1
+    horizon_steps: int = 10
+    position_tolerance_m: float = 0.005
+    angle_tolerance_rad: float = 0.05
+    contact_tolerance_m: float = 0.05
+    speed_tolerance_mps: float = 0.15
+    terminal_weight: float = 10.0
+    slide_steps: int = 2
+    mu_margin: float = 0.8
+    max_speed_mps: float = 0.2
+
+
+def _wrap(angle: float) -> float:
+    return float(np.pi - np.mod(np.pi - angle, 2 * np.pi))
+
+
+class FaceMPC:
+    """The controller of one contact phase on ``face`` between ``t_start_s`` and ``t_end_s``.
+
+    ``reference(t)`` returns the plan's (x̄ (4,), ẋ̄ (4,)) at plan time t, x̄ = (x, y, θ, a).
+    """
+
+    def __init__(self, face: FaceModel, reference, t_start_s: float, t_end_s: float, config: MPCConfig) -> None:
+        self.face, self.reference, self.config = face, reference, config
+        self.t_start, self.t_end = t_start_s, t_end_s
+        c = config
+        self.Q = np.diag([c.position_tolerance_m**-2] * 2 + [c.angle_tolerance_rad**-2, c.contact_tolerance_m**-2])
+        self.R = np.eye(2) * c.speed_tolerance_mps**-2
+        self.solves = 0
+
+    def _nominal_input(self, x: np.ndarray, xdot: np.ndarray) -> np.ndarray:
+        c, s = np.cos(x[2]), np.sin(x[2])
+        twist = np.array([c * xdot[0] + s * xdot[1], -s * xdot[0] + c * xdot[1], xdot[2]])
+        return self.face.nominal_input(float(x[3]), twist)
+
+    def _linearization(self, x: np.ndarray, u: np.ndarray, mode: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        g = self.face.dynamics(x, mode)
+        a = np.zeros((4, 4))
+        for i in (2, 3):
+            e = np.zeros(4)
+            e[i] = 1e-6
+            a[:, i] = (self.face.dynamics(x + e, mode) @ u - self.face.dynamics(x - e, mode) @ u) / 2e-6
+        return g @ u, a, g
+
+    def control(self, t_s: float, x: np.ndarray) -> tuple[np.ndarray, str]:
+        """Pusher velocity (u_n, u_t) in the face frame at plan time ``t_s`` for state ``x``, and the family used."""
+        c = self.config
+        steps = int(np.clip(np.ceil((self.t_end - t_s) / c.step_s - 1e-9), 1, c.horizon_steps))
+        h = max(1e-3, min(c.step_s, (self.t_end - t_s) / steps)) if self.t_end > t_s else c.step_s
+        refs = [self.reference(t_s + k * h) for k in range(steps + 1)]
+        x_ref = np.array([r[0] for r in refs])
+        u_ref = np.array([self._nominal_input(r[0], r[1]) for r in refs[:-1]])
+        delta0 = x - x_ref[0]
+        delta0[2] = _wrap(delta0[2])
+        # The contact may not leave the face, or if it already has, not move further out.
+        span = (min(0.0, float(x[3])), max(self.face.length_m, float(x[3])))
+        best = None
+        for family in ("stick", "slide+", "slide-"):
+            modes = [family if (family == "stick" or k < c.slide_steps) else "stick" for k in range(steps)]
+            solution = self._solve(delta0, x_ref, u_ref, modes, h, span)
+            if solution is not None and (best is None or solution[1] < best[1]):
+                best = (solution[0], solution[1], family)
+        if best is None:  # no family is feasible: stop pushing rather than guess
+            return np.zeros(2), "none"
+        return best[0], best[2]
+
+    def _solve(self, delta0, x_ref, u_ref, modes, h, span):
+        """Condensed QP in μ = (μ_0, …, μ_{N−1}); returns (u_0, cost) or None if infeasible."""
+        from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
+
+        c, n = self.config, len(modes)
+        # δ_k = Φ_k δ_0 + Γ_k μ + ψ_k
+        phi, gamma, psi = np.eye(4), np.zeros((4, 2 * n)), np.zeros(4)
+        rows = []
+        for k, mode in enumerate(modes):
+            f, a, b = self._linearization(x_ref[k], u_ref[k], mode)
+            step = np.eye(4) + h * a
+            drift = x_ref[k] + h * f - x_ref[k + 1]
+            drift[2] = _wrap(drift[2])
+            phi, gamma, psi = step @ phi, step @ gamma, step @ psi + drift
+            gamma[:, 2 * k : 2 * k + 2] += h * b
+            rows.append((phi.copy(), gamma.copy(), psi.copy()))
+        hessian, gradient, constant = np.kron(np.eye(n), self.R), np.zeros(2 * n), 0.0
+        for k, (phi_k, gamma_k, psi_k) in enumerate(rows):
+            weight = self.Q * (c.terminal_weight if k == n - 1 else 1.0)
+            offset = phi_k @ delta0 + psi_k
+            hessian = hessian + gamma_k.T @ weight @ gamma_k
+            gradient = gradient + gamma_k.T @ weight @ offset
+            constant += float(offset @ weight @ offset)
+        a_rows, lower, upper = [], [], []
+        for k, mode in enumerate(modes):
+            select = np.zeros((2, 2 * n))
+            select[:, 2 * k : 2 * k + 2] = np.eye(2)
+            u_bar = u_ref[k]
+            a_ref = float(x_ref[k][3])
+            if mode == "stick":
+                cone = self.face.motion_cone(a_ref, c.mu_margin)
+                a_rows.append(cone @ select)
+                lower += list(-cone @ u_bar)
+                upper += [np.inf] * 3
+            else:
+                sign = 1.0 if mode == "slide+" else -1.0
+                _, rate = self.face.twist_map(a_ref, mode)
+                a_rows.append(sign * rate[None, :] @ select)
+                lower.append(float(-sign * rate @ u_bar))
+                upper.append(np.inf)
+            a_rows.append(select)
+            lower += [-u_bar[0], -c.max_speed_mps - u_bar[1]]
+            upper += [c.max_speed_mps - u_bar[0], c.max_speed_mps - u_bar[1]]
+            phi_k, gamma_k, psi_k = rows[k]
+            a_k = phi_k[3] @ delta0 + psi_k[3] + x_ref[k + 1][3]
+            a_rows.append(gamma_k[3:4])
+            lower.append(span[0] - a_k)
+            upper.append(span[1] - a_k)
+        prog = MathematicalProgram()
+        mu = prog.NewContinuousVariables(2 * n, "mu")
+        prog.AddQuadraticCost(2 * hessian, 2 * gradient, constant, mu, is_convex=True)
+        prog.AddLinearConstraint(np.vstack(a_rows), np.array(lower), np.array(upper), mu)
+        options = SolverOptions()
+        options.SetOption(OsqpSolver.id(), "verbose", 0)
+        options.SetOption(OsqpSolver.id(), "polishing", 0)
+        result = OsqpSolver().Solve(prog, None, options)
+        self.solves += 1
+        if not result.is_success():
+            return None
+        return u_ref[0] + result.GetSolution(mu)[:2], float(result.get_optimal_cost())
