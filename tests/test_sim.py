@@ -18,10 +18,13 @@ from contactplan.errors import InputError
 from contactplan.pushing.geometry import standard_slider
 from contactplan.pushing.planner import PushingPlanner
 from contactplan.pushing.problem import PushingProblem
-from contactplan.sim import SimConfig, simulate_plan
+from contactplan.sim import SimConfig, simulate_closed_loop, simulate_plan
+from contactplan.sim.closed_loop import face_model, phases
+from contactplan.sim.open_loop import PlanMotion
+from contactplan.sim.pusher_slider import FaceModel
 from contactplan.sim.scene import geometry_friction, planar_second_moments, rectangle, support_points
 
-from handmade_plans import plan_document, push_knots
+from handmade_plans import F_MAX, HALF, LEFT_FACE, MU_PUSHER, TAU_MAX, knot, plan_document, push_knots
 
 
 def _final_error(document: dict, simulation) -> tuple[float, float]:
@@ -79,10 +82,13 @@ def test_off_centre_push_turns_the_box_as_the_limit_surface_predicts(contact_y, 
     assert distance < 0.02
 
 
-def test_planned_push_ends_near_the_goal_open_loop(tmp_path, capsys):
-    problem = PushingProblem(standard_slider("box"), [-0.12, 0.04, 0.4], [0.0, 0.0, 0.0])
-    plan = PushingPlanner().plan(problem)
-    path = plan.save(tmp_path / "plan.json")
+@pytest.fixture(scope="module")
+def box_plan():
+    return PushingPlanner().plan(PushingProblem(standard_slider("box"), [-0.12, 0.04, 0.4], [0.0, 0.0, 0.0]))
+
+
+def test_planned_push_ends_near_the_goal_open_loop(tmp_path, capsys, box_plan):
+    path = box_plan.save(tmp_path / "plan.json")
     assert main(["-q", "simulate", str(path), "--out", str(tmp_path)]) == 0
     summary = json.loads(capsys.readouterr().out)
     sim = json.loads((tmp_path / "sim.json").read_text())
@@ -98,6 +104,8 @@ def test_bad_simulation_input_is_rejected(tmp_path, capsys):
         SimConfig(time_step_s=0.0)
     with pytest.raises(InputError, match="sample_period_s"):
         SimConfig(time_step_s=0.01, sample_period_s=0.001)
+    with pytest.raises(InputError, match="start_offset"):
+        SimConfig(start_offset=(0.0, math.nan, 0.0))
     document = plan_document(push_knots(contact_y=0.0, force_angle=0.0, kappa=0.1, steps=2))
     document["knots"][1]["slider"][0] = math.nan
     with pytest.raises(InputError, match="slider poses"):
@@ -108,3 +116,68 @@ def test_bad_simulation_input_is_rejected(tmp_path, capsys):
     missing = tmp_path / "missing.json"
     assert main(["simulate", str(missing)]) == 2
     assert "cannot read plan file" in capsys.readouterr().err
+
+
+def _left_face() -> FaceModel:
+    return FaceModel(np.array([-HALF, HALF]), np.array([-HALF, -HALF]), F_MAX, TAU_MAX, MU_PUSHER)
+
+
+def test_sticking_model_is_the_limit_surface_twist_of_the_contact_force():
+    face = _left_face()
+    assert face.inward_normal == pytest.approx([1.0, 0.0]) and face.tangent == pytest.approx([0.0, -1.0])
+    a = 0.05  # contact point (−0.1, 0.05)
+    r = face.contact_point(a)
+    for force in (np.array([1.0, 0.0]), np.array([1.0, 0.08]), np.array([1.0, -0.1])):
+        wrench = np.array([force[0], force[1], r[0] * force[1] - r[1] * force[0]])
+        twist = np.diag([F_MAX**-2, F_MAX**-2, TAU_MAX**-2]) @ wrench
+        v_contact = twist[:2] + twist[2] * np.array([-r[1], r[0]])
+        u = np.array([v_contact @ face.inward_normal, v_contact @ face.tangent])
+        m, rate = face.twist_map(a, "stick")
+        assert m @ u == pytest.approx(twist) and rate == pytest.approx([0.0, 0.0])
+        inside = abs(force[1]) <= MU_PUSHER * force[0] + 1e-12
+        assert bool(np.all(face.motion_cone(a) @ u >= -1e-12)) == inside
+
+
+def test_sliding_model_turns_the_force_onto_the_cone_edge_and_moves_the_contact():
+    face = _left_face()
+    u = np.array([0.05, 0.08])  # pushing in, and along +t faster than the contact can follow
+    m, rate = face.twist_map(0.05, "slide+")
+    edge = face.inward_normal + MU_PUSHER * face.tangent
+    r = face.contact_point(0.05)
+    wrench = np.array([edge[0], edge[1], r[0] * edge[1] - r[1] * edge[0]])
+    direction = np.diag([F_MAX**-2, F_MAX**-2, TAU_MAX**-2]) @ wrench
+    twist = m @ u
+    assert np.cross(twist, direction) == pytest.approx(np.zeros(3), abs=1e-9) and twist @ direction > 0
+    v_contact = twist[:2] + twist[2] * np.array([-r[1], r[0]])
+    assert v_contact @ face.inward_normal == pytest.approx(u[0])  # the pusher stays on the face
+    assert rate @ u > 0 and rate @ u == pytest.approx(u[1] - v_contact @ face.tangent)
+
+
+def test_plan_phases_and_face_models():
+    document = plan_document([knot(0.0, [0.0, 0.0, 0.0], (-0.3, 0.0)), *push_knots(0.05, 0.0, 0.3, steps=4, t0=2.0)])
+    cut = phases(PlanMotion.from_document(document))
+    assert [(p.t_start_s, p.t_end_s, p.face) for p in cut] == [(0.0, 2.0, None), (2.0, 6.0, LEFT_FACE)]
+    face = face_model(document, LEFT_FACE)
+    assert face.v0 == pytest.approx([-HALF, HALF]) and face.length_m == pytest.approx(2 * HALF)
+
+
+def test_closed_loop_corrects_a_misplaced_slider_that_open_loop_does_not():
+    knots = push_knots(contact_y=0.05, force_angle=0.0, kappa=0.3, steps=8, t0=2.0)
+    document = plan_document([knot(0.0, [0.0, 0.0, 0.0], (-0.3, 0.0)), *knots])
+    config = SimConfig(start_offset=(0.01, -0.01, 0.05))
+    open_loop = simulate_plan(document, config).metrics
+    closed_loop = simulate_closed_loop(document, config).metrics
+    assert open_loop["final_position_error_m"] > 0.01
+    assert closed_loop["final_position_error_m"] < 0.005
+    assert closed_loop["final_angle_error_rad"] < math.radians(1.0)
+    assert closed_loop["final_position_error_m"] < 0.3 * open_loop["final_position_error_m"]
+
+
+def test_closed_loop_executes_a_planned_push(tmp_path, capsys, box_plan):
+    path = box_plan.save(tmp_path / "plan.json")
+    assert main(["-q", "simulate", str(path), "--closed-loop", "--no-media"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["simulation"].endswith("sim_closed_loop.json")
+    assert summary["final_position_error_m"] < 0.01
+    assert summary["final_angle_error_rad"] < math.radians(2.0)
+    assert summary["max_tilt_rad"] < 0.01

@@ -8,8 +8,11 @@ pose and pusher position and
   on x = (x_WS, y_WS, θ_WS, a) against the plan's reference and integrates the chosen
   pusher velocity into the pusher command;
 * in a free phase, sends the pusher along the plan's path expressed in the *planned*
-  slider frame and placed on the *measured* slider pose, p_WP = p_WS + R_WS p_SP(t), so
-  that it reaches the face where the plan touches it even when the slider has drifted.
+  slider frame and placed on the slider pose measured when the phase began,
+  p_WP = p_WS + R_WS p_SP(t), so that it reaches the face where the plan touches it
+  even when the slider has drifted. The path starts from where the pusher actually is
+  (the offset fades out over the phase), and its speed is capped: a free pusher never
+  jumps through the slider, nor chases it.
 """
 
 from __future__ import annotations
@@ -54,13 +57,13 @@ def phases(motion: PlanMotion) -> list[Phase]:
     return result
 
 
-def face_model(document: dict, face: int) -> FaceModel:
-    """The pusher–slider model of outline face ``face`` of the plan's slider."""
+def face_model(document: dict, face: int, mu: float | None = None) -> FaceModel:
+    """The pusher–slider model of outline face ``face`` of the plan's slider (friction
+    coefficient ``mu``, default the plan's)."""
     vertices = np.asarray(document["slider"]["vertices"], dtype=float)
     ls = document["limit_surface"]
-    return FaceModel(
-        vertices[face], vertices[(face + 1) % len(vertices)], float(ls["f_max"]), float(ls["tau_max"]), float(document["friction"]["pusher"])
-    )
+    mu = float(document["friction"]["pusher"]) if mu is None else float(mu)
+    return FaceModel(vertices[face], vertices[(face + 1) % len(vertices)], float(ls["f_max"]), float(ls["tau_max"]), mu)
 
 
 def _body(pose: np.ndarray, point_W: np.ndarray) -> np.ndarray:
@@ -71,12 +74,13 @@ def _body(pose: np.ndarray, point_W: np.ndarray) -> np.ndarray:
 class PlanFollower:
     """The controller: the pusher's desired state from the measured slider pose and pusher."""
 
-    def __init__(self, document: dict, motion: PlanMotion, mpc: MPCConfig) -> None:
-        self.document, self.motion, self.mpc_config = document, motion, mpc
+    def __init__(self, document: dict, motion: PlanMotion, mpc: MPCConfig, mu: float | None = None) -> None:
+        self.document, self.motion, self.mpc_config, self.mu = document, motion, mpc, mu
         self.phases = phases(motion)
-        self.active: tuple[int, FaceMPC] | None = None
+        self.active: tuple[int, FaceMPC | tuple] | None = None  # (phase index, controller or free-motion anchor)
         self.command = motion.p[0].astype(float).copy()
         self.families: Counter = Counter()
+        self.delay_s = 0.0
 
     def _phase(self, t_plan: float) -> int:
         for index, phase in enumerate(self.phases):
@@ -93,18 +97,26 @@ class PlanFollower:
 
         return reference
 
-    def desired_state(self, t_plan: float, pose: np.ndarray, pusher: np.ndarray, dt: float) -> np.ndarray:
-        """[x, y, ẋ, ẏ] of the pusher for the next ``dt`` seconds."""
+    def desired_state(self, t_elapsed: float, pose: np.ndarray, pusher: np.ndarray, dt: float) -> np.ndarray:
+        """[x, y, ẋ, ẏ] of the pusher for the next ``dt`` seconds, ``t_elapsed`` after the plan's start."""
+        t_plan = t_elapsed - self.delay_s
         index = self._phase(t_plan)
         phase = self.phases[index]
+        controller = self.active[1] if self.active is not None and self.active[0] == index else None
+        if phase.face is not None and t_plan + dt > phase.t_end_s and isinstance(controller, FaceMPC):
+            end_pose = self.motion.state_at(phase.t_end_s)[0]
+            error = pose - end_pose
+            settled = np.linalg.norm(error[:2]) <= self.mpc_config.settle_position_m and abs(
+                float(np.pi - np.mod(np.pi - error[2], 2 * np.pi))
+            ) <= self.mpc_config.settle_angle_rad
+            if not settled and controller.extension_s < self.mpc_config.max_extension_s:
+                controller.extension_s += dt
+                self.delay_s += dt
+                t_plan -= dt
+        phase = self.phases[index]
         if t_plan < 0 or phase.face is None or t_plan >= self.phases[-1].t_end_s:
-            self.active = None
-            later = min(max(t_plan, 0.0) + dt, self.motion.t[-1])
-            target = self._free_point(max(t_plan, 0.0), pose) if t_plan >= 0 else self.motion.p[0]
-            ahead = self._free_point(later, pose) if t_plan >= 0 else self.motion.p[0]
-            self.command = np.asarray(ahead, dtype=float)
-            return np.concatenate([ahead, (ahead - target) / dt])
-        face = face_model(self.document, phase.face)
+            return self._free(index, max(t_plan, 0.0), pose, pusher, dt)
+        face = face_model(self.document, phase.face, self.mu)
         if self.active is None or self.active[0] != index:
             plan_pose, plan_pusher = self.motion.state_at(phase.t_start_s + 1e-9)
             a_plan = face.position_of(_body(plan_pose, plan_pusher))
@@ -118,10 +130,31 @@ class PlanFollower:
         self.command = self.command + velocity * dt
         return np.concatenate([self.command, velocity])
 
-    def _free_point(self, t_plan: float, pose: np.ndarray) -> np.ndarray:
-        """The plan's pusher at ``t_plan``, moved with the slider from its planned to its measured pose."""
+    def _free(self, index: int, t_plan: float, pose: np.ndarray, pusher: np.ndarray, dt: float) -> np.ndarray:
+        """Free motion: the plan's pusher path in the planned slider frame, placed on the slider
+        pose measured when the phase began, and blended from where the pusher actually was then
+        (the blend fades out over the phase). The command moves at most ``max_free_speed_mps``."""
+        phase = self.phases[index]
+        if self.active is None or self.active[0] != index or not isinstance(self.active[1], tuple):
+            start = min(max(t_plan, phase.t_start_s), self.motion.t[-1])
+            offset = _body(pose, pusher) - self._plan_body(start)
+            self.active = (index, (pose.copy(), offset, start))
+            self.command = np.asarray(pusher, dtype=float).copy()
+        anchor, offset, start = self.active[1]
+        later = min(t_plan + dt, self.motion.t[-1])
+        fade = 0.0 if phase.t_end_s <= start else float(np.clip((later - start) / (phase.t_end_s - start), 0.0, 1.0))
+        target = anchor[:2] + rotation(anchor[2]) @ (self._plan_body(later) + (1.0 - fade) * offset)
+        step = target - self.command
+        limit = self.mpc_config.max_free_speed_mps * dt
+        if np.linalg.norm(step) > limit:
+            step *= limit / np.linalg.norm(step)
+        self.command = self.command + step
+        return np.concatenate([self.command, step / dt])
+
+    def _plan_body(self, t_plan: float) -> np.ndarray:
+        """The plan's pusher at ``t_plan`` in the plan's slider frame."""
         plan_pose, plan_pusher = self.motion.state_at(t_plan)
-        return pose[:2] + rotation(pose[2]) @ _body(plan_pose, plan_pusher)
+        return _body(plan_pose, plan_pusher)
 
 
 def simulate_closed_loop(document: dict, config: SimConfig | None = None, mpc: MPCConfig | None = None) -> Simulation:
@@ -134,25 +167,27 @@ def simulate_closed_loop(document: dict, config: SimConfig | None = None, mpc: M
     motion = PlanMotion.from_document(document)
     scene = build_scene(document, config)
     simulator, plant_context = place(scene, motion, config)
-    follower = PlanFollower(document, motion, mpc)
+    follower = PlanFollower(document, motion, mpc, config.friction_pusher)
     recorder = Recorder(scene, plant_context, float(motion.q[0, 2]))
-    duration = config.hold_s + motion.t[-1] + config.settle_s
     period = mpc.control_period_s
     samples_per_period = max(1, int(round(period / config.sample_period_s)))
-    log.info("closed loop: %d phases, control every %.3f s, %.1f s to simulate", len(follower.phases), period, duration)
+    log.info("closed loop: %d phases, control every %.3f s, %.1f s of plan", len(follower.phases), period, motion.t[-1])
     started = time.perf_counter()
     t, report_at = 0.0, 0.0
-    recorder.sample(0.0)
-    while t < duration - 1e-9:
+    recorder.sample(0.0, -config.hold_s)
+    while t < config.hold_s + motion.t[-1] + follower.delay_s + config.settle_s - 1e-9:
+        duration = config.hold_s + motion.t[-1] + follower.delay_s + config.settle_s
         desired = follower.desired_state(t - config.hold_s, recorder.pose(), recorder.pusher_position(), period)
         scene.desired_state.FixValue(plant_context, desired)
         for j in range(1, samples_per_period + 1):
-            simulator.AdvanceTo(t + period * j / samples_per_period)
-            recorder.sample(t + period * j / samples_per_period)
+            now = t + period * j / samples_per_period
+            simulator.AdvanceTo(now)
+            recorder.sample(now, now - config.hold_s - follower.delay_s)
         t += period
         if t >= report_at:
             log.info("  t = %.2f s of %.2f s", t, duration)
             report_at += duration / 10
     result = recorder.result(motion, config, time.perf_counter() - started, "closed_loop")
     result.metrics["mpc_families"] = dict(follower.families)
+    result.metrics["contact_extension_s"] = follower.delay_s
     return result

@@ -14,11 +14,14 @@ A_k = ∂(G(x) ū_k)/∂x at x̄_k (finite differences), B_k = G(x̄_k), and the
     min Σ_k δ_kᵀ Q δ_k + μ_kᵀ R μ_k   (Q ×``terminal_weight`` at the last step)
     s.t. sticking steps: C(ā) u_k ≥ 0 (inside the friction cone scaled by ``mu_margin``),
          sliding ± steps: u_n ≥ 0 and ±ȧ_k ≥ 0,
-         |u_k| ≤ ``max_speed_mps`` per component, u_n ≥ 0, a_k on the face.
+         |u_k| ≤ ``max_speed_mps`` per component, u_n ≥ 0, a_k on the face and
+         ``contact_margin_m`` away from its ends.
 
 The first input of the cheapest family is applied (none feasible: the pusher stops);
 the horizon shrinks to the end of the contact phase, so the last step tracks the pose
-the plan leaves the face in.
+the plan leaves the face in. If the slider is not there yet when the phase ends, the
+contact is held (the controller regulates to that pose and the rest of the plan waits)
+until it is, for at most ``max_extension_s``.
 """
 
 from __future__ import annotations
@@ -46,6 +49,12 @@ class MPCConfig:
         slide_steps: leading steps of the sliding families.
         mu_margin: fraction of the friction coefficient the sticking family may use.
         max_speed_mps: bound on each component of the pusher's velocity.
+        max_free_speed_mps: speed limit of the pusher command out of contact.
+        contact_margin_m: distance from the face ends that sliding may not bring the
+            contact closer than (at most a quarter of the face).
+        settle_position_m, settle_angle_rad: pose error at the end of a contact phase
+            above which the contact is held longer (the rest of the plan waits) ...
+        max_extension_s: ... by at most this much per phase.
     """
 
     control_period_s: float = 0.05
@@ -59,6 +68,11 @@ class MPCConfig:
     slide_steps: int = 2
     mu_margin: float = 0.8
     max_speed_mps: float = 0.2
+    max_free_speed_mps: float = 0.3
+    contact_margin_m: float = 0.015
+    settle_position_m: float = 0.003
+    settle_angle_rad: float = 0.035
+    max_extension_s: float = 2.0
 
 
 def _wrap(angle: float) -> float:
@@ -73,6 +87,7 @@ class FaceMPC:
 
     def __init__(self, face: FaceModel, reference, t_start_s: float, t_end_s: float, config: MPCConfig) -> None:
         self.face, self.reference, self.config = face, reference, config
+        self.extension_s = 0.0
         self.t_start, self.t_end = t_start_s, t_end_s
         c = config
         self.Q = np.diag([c.position_tolerance_m**-2] * 2 + [c.angle_tolerance_rad**-2, c.contact_tolerance_m**-2])
@@ -96,15 +111,20 @@ class FaceMPC:
     def control(self, t_s: float, x: np.ndarray) -> tuple[np.ndarray, str]:
         """Pusher velocity (u_n, u_t) in the face frame at plan time ``t_s`` for state ``x``, and the family used."""
         c = self.config
-        steps = int(np.clip(np.ceil((self.t_end - t_s) / c.step_s - 1e-9), 1, c.horizon_steps))
-        h = max(1e-3, min(c.step_s, (self.t_end - t_s) / steps)) if self.t_end > t_s else c.step_s
+        if self.t_end - t_s < c.step_s:  # at (or past) the end of the phase: regulate to its last pose
+            steps, h = c.horizon_steps, c.step_s
+        else:
+            steps = int(np.clip(np.ceil((self.t_end - t_s) / c.step_s - 1e-9), 1, c.horizon_steps))
+            h = min(c.step_s, (self.t_end - t_s) / steps)
         refs = [self.reference(t_s + k * h) for k in range(steps + 1)]
         x_ref = np.array([r[0] for r in refs])
         u_ref = np.array([self._nominal_input(r[0], r[1]) for r in refs[:-1]])
         delta0 = x - x_ref[0]
         delta0[2] = _wrap(delta0[2])
-        # The contact may not leave the face, or if it already has, not move further out.
-        span = (min(0.0, float(x[3])), max(self.face.length_m, float(x[3])))
+        # The contact keeps ``contact_margin_m`` from the face ends, or if it is already
+        # closer, does not move further out.
+        margin = min(c.contact_margin_m, 0.25 * self.face.length_m)
+        span = (min(margin, float(x[3])), max(self.face.length_m - margin, float(x[3])))
         best = None
         for family in ("stick", "slide+", "slide-"):
             modes = [family if (family == "stick" or k < c.slide_steps) else "stick" for k in range(steps)]

@@ -129,13 +129,14 @@ def _command(motion: PlanMotion, config: SimConfig):
 
 
 def place(scene, motion: PlanMotion, config: SimConfig):
-    """A simulator with the slider at the plan's start pose and the pusher at its start."""
+    """A simulator with the slider at the plan's start pose (plus ``config.start_offset``)
+    and the pusher at its start."""
     from pydrake.math import RigidTransform, RotationMatrix
     from pydrake.systems.analysis import Simulator
 
     simulator = Simulator(scene.diagram)
     plant_context = scene.plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
-    x0, y0, theta0 = motion.q[0]
+    x0, y0, theta0 = motion.q[0] + np.asarray(config.start_offset, dtype=float)
     pose = RigidTransform(RotationMatrix.MakeZRotation(theta0), [x0, y0, 0.5 * config.slider_height_m])
     scene.plant.SetFreeBodyPose(plant_context, scene.slider, pose)
     for joint, value in zip(scene.joints, motion.p[0]):
@@ -148,7 +149,7 @@ class Recorder:
 
     def __init__(self, scene, plant_context, theta0: float) -> None:
         self.scene, self.context, self.theta0 = scene, plant_context, theta0
-        self.t, self.slider, self.pusher, self.tilt = [], [], [], 0.0
+        self.t, self.t_plan, self.slider, self.pusher, self.tilt = [], [], [], [], 0.0
 
     def pose(self) -> np.ndarray:
         """Current (x, y, θ) of the slider in W (θ in (−π, π])."""
@@ -160,12 +161,14 @@ class Recorder:
     def pusher_position(self) -> np.ndarray:
         return np.array([joint.get_translation(self.context) for joint in self.scene.joints])
 
-    def sample(self, t: float) -> None:
+    def sample(self, t: float, t_plan: float) -> None:
+        """Record the state at simulation time ``t``, when the pusher follows the plan at ``t_plan``."""
         from pydrake.math import RollPitchYaw
 
         X_WS = self.scene.plant.EvalBodyPoseInWorld(self.context, self.scene.slider)
         rpy = RollPitchYaw(X_WS.rotation())
         self.t.append(t)
+        self.t_plan.append(t_plan)
         self.slider.append([*X_WS.translation()[:2], rpy.yaw_angle()])
         self.pusher.append(self.pusher_position())
         self.tilt = max(self.tilt, abs(rpy.roll_angle()), abs(rpy.pitch_angle()))
@@ -177,7 +180,7 @@ class Recorder:
         slider[:, 2] = np.unwrap(np.concatenate([[self.theta0], slider[:, 2]]))[1:]
         pusher = np.array(self.pusher)
         check_finite("simulated slider poses", slider, "simulation")
-        plan_states = [motion.state_at(max(0.0, s - config.hold_s)) for s in t]
+        plan_states = [motion.state_at(max(0.0, s)) for s in self.t_plan]
         slider_plan = np.array([s[0] for s in plan_states])
         pusher_plan = np.array([s[1] for s in plan_states])
         metrics = plan_metrics(slider, slider_plan, motion.goal, self.tilt)
@@ -212,7 +215,7 @@ def simulate_plan(document: dict, config: SimConfig | None = None) -> Simulation
     report_every = max(1, len(samples) // 10)
     for k, t in enumerate(samples):
         simulator.AdvanceTo(float(t))
-        recorder.sample(float(t))
+        recorder.sample(float(t), float(t) - config.hold_s)
         if k % report_every == 0:
             log.info("  t = %.2f s of %.2f s", t, duration)
     result = recorder.result(motion, config, time.perf_counter() - started, "open_loop")

@@ -48,6 +48,8 @@ class SimConfig:
         settle_s: time simulated after the plan ends.
         command_rate_hz: samples per second of the pusher command (plus every knot).
         sample_period_s: period of the recorded trajectory.
+        start_offset: displacement (dx m, dy m, dθ rad) of the simulated slider's initial
+            pose from the plan's start, to test how execution copes with a misplaced slider.
         friction_pusher: pusher–slider friction coefficient of the simulated world;
             None (default) takes the plan's. A plan made with a smaller coefficient than
             the world's keeps its forces inside the world's friction cone.
@@ -67,11 +69,16 @@ class SimConfig:
     settle_s: float = 0.5
     command_rate_hz: float = 50.0
     sample_period_s: float = 0.02
+    start_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     friction_pusher: float | None = None
 
     def __post_init__(self) -> None:
         for name, value in asdict(self).items():
             if name == "friction_pusher" and value is None:
+                continue
+            if name == "start_offset":
+                if len(value) != 3 or not np.all(np.isfinite(np.asarray(value, dtype=float))):
+                    raise InputError(f"SimConfig.start_offset must be three finite numbers (dx, dy, dθ); got {value!r}.")
                 continue
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
                 raise InputError(f"SimConfig.{name} must be a non-negative finite number; got {value!r}.")
