@@ -45,12 +45,14 @@ def push_knots(
     t0: float = 0.0,
     force_scale: float = 1.0,
     rotation_sign: float = 1.0,
+    integration: str = "euler",
 ) -> list[dict]:
     """Sticking contact on the left face at height ``contact_y``, from the pose (0, 0, 0).
 
     The force in S points at ``force_angle`` from +x, scaled onto the limit surface (times
     ``force_scale``); the slider follows w = κ g, with the rotation multiplied by
-    ``rotation_sign`` (1 for the true model). The last knot has zero force.
+    ``rotation_sign`` (1 for the true model), stepped with ``integration`` ("euler":
+    Δp = R_k v, "trapezoidal": Δp = ½ (R_k + R_{k+1}) v). The last knot has zero force.
     """
     contact = np.array([-HALF, contact_y])
     pusher_s = contact + np.array([-RADIUS, 0.0])
@@ -64,12 +66,14 @@ def push_knots(
         R = rotation(theta)
         force = force_scale * magnitude * R @ direction if k < steps else np.zeros(2)
         knots.append(knot(t0 + k, [*position, theta], position + R @ pusher_s, force, LEFT_FACE))
-        position = position + R @ (RHO * kappa * g[:2])
-        theta += math.asin(rotation_sign * kappa * g[2])
+        turned = theta + math.asin(rotation_sign * kappa * g[2])
+        mean = R if integration == "euler" else 0.5 * (R + rotation(turned))
+        position = position + mean @ (RHO * kappa * g[:2])
+        theta = turned
     return knots
 
 
-def plan_document(knots: list[dict], vertices=SQUARE, parts=None) -> dict:
+def plan_document(knots: list[dict], vertices=SQUARE, parts=None, integration: str = "euler") -> dict:
     return {
         "format": "contactplan.pushing.plan/1",
         "slider": {"name": "box", "vertices": vertices, "parts": parts or [vertices]},
@@ -77,6 +81,7 @@ def plan_document(knots: list[dict], vertices=SQUARE, parts=None) -> dict:
         "pusher_radius": RADIUS,
         "friction": {"table": 0.5, "pusher": MU_PUSHER},
         "limit_surface": {"f_max": F_MAX, "tau_max": TAU_MAX},
+        "integration": integration,
         "start": list(knots[0]["slider"]),
         "goal": list(knots[-1]["slider"]),
         "pusher_start": list(knots[0]["pusher"]),

@@ -126,6 +126,14 @@ def test_force_off_the_limit_surface():
     assert violations[0].value == pytest.approx(1.0)
 
 
+def test_trapezoidal_plans_are_checked_with_their_own_rule():
+    knots = push_knots(contact_y=0.05, force_angle=0.0, kappa=0.3, steps=4, integration="trapezoidal")
+    assert check_plan(plan_document(knots, integration="trapezoidal")) == []
+    assert "dynamics" in _checks(check_plan(plan_document(knots, integration="euler")))
+    plan = plan_document(knots, integration="midpoint")
+    assert _checks(check_plan(plan)) == {"format"}
+
+
 def test_twist_not_along_the_limit_surface_normal():
     assert _checks(check_plan(_rotation_plan(rotation_sign=-1.0))) == {"dynamics"}
 

@@ -79,12 +79,13 @@ def test_tee_plans_and_passes_the_checker():
 
 
 def test_improvement_round_finds_a_cheaper_plan_under_the_same_bound():
-    # T turned 67° in place: the first relaxation's only path rounds at twice its
-    # restriction cost; without that path's last contact the relaxation finds another.
-    start = [-0.037552, 0.016411, 1.161762]
+    # Public instance 75 (convex_4, 4.9 cm from the goal, turned 25°): the first sampled
+    # paths round at 88 % above the bound; without their last contacts the relaxation
+    # moves to a contact sequence that rounds 19 % cheaper.
+    start = [0.046302, -0.015352, 0.442645]
     plans = {
         rounds: PushingPlanner().plan(
-            PushingProblem(standard_slider("tee"), start, [0, 0, 0], config=PushingConfig(improvement_rounds=rounds))
+            PushingProblem(standard_slider("convex_4"), start, [0, 0, 0], config=PushingConfig(improvement_rounds=rounds))
         )
         for rounds in (0, 1)
     }
@@ -92,6 +93,16 @@ def test_improvement_round_finds_a_cheaper_plan_under_the_same_bound():
     assert plans[1].lower_bound == pytest.approx(plans[0].lower_bound, rel=1e-6)
     assert plans[1].cost < 0.9 * plans[0].cost
     assert check_plan(plans[1].document) == []
+
+
+def test_trapezoidal_integration_plans_pass_the_checker():
+    config = PushingConfig(integration="trapezoidal")
+    plan = PushingPlanner().plan(PushingProblem(standard_slider("box"), BOX_START, [0, 0, 0], config=config))
+    assert plan.document["integration"] == "trapezoidal"
+    assert check_plan(plan.document) == []
+    assert plan.lower_bound <= plan.cost
+    with pytest.raises(InputError, match="integration must be 'euler' or 'trapezoidal'"):
+        PushingConfig(integration="rk4")
 
 
 def test_config_rejects_a_negative_improvement_gap():

@@ -551,6 +551,7 @@ def plan_document(tr: _Transcription, x: np.ndarray) -> dict:
     modes = [m for i, m in enumerate(modes) if i == 0 or m != modes[i - 1]]
     return {
         **problem_header(pb),
+        "integration": "euler",
         "lower_bound": None,
         "cost": None,
         "gap": None,

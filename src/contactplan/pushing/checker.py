@@ -19,7 +19,8 @@ the world frame W, R_k = R(θ_k), pusher centre c_k in W, force F_k in W applied
 * ``sticking``: F_k ≠ 0 ⇒ c_k^S = c_{k+1}^S.
 * ``friction``: F_k ≠ 0 ⇒ F·n ≥ 0 and |F·t| ≤ μ_pusher F·n, n the inward normal of
   face i in W; both residuals are relative to ‖F_k‖.
-* ``dynamics``: w_k = (R_kᵀ(p_{k+1} − p_k)/ρ, sin(θ_{k+1} − θ_k)), ρ = τ_max/f_max, is a
+* ``dynamics``: w_k = (R̄_k⁻¹(p_{k+1} − p_k)/ρ, sin(θ_{k+1} − θ_k)), ρ = τ_max/f_max,
+  R̄_k = R_k (``integration`` "euler", the default) or ½ (R_k + R_{k+1}) ("trapezoidal"), is a
   non-negative multiple of g_k = (R_kᵀF_k/f_max, τ_k/τ_max), τ_k = p_c × R_kᵀF_k, p_c the
   point of the contact face closest to c_k^S: with κ = max(0, w·g/g·g),
   ‖w − κg‖ ≤ tol · max(‖w‖, 1e-3).
@@ -101,6 +102,7 @@ class _Plan:
     pushers: np.ndarray
     forces: np.ndarray
     faces: tuple[int | None, ...]
+    integration: str = "euler"
 
     def pusher_in_slider(self, k: int) -> np.ndarray:
         """Pusher centre at knot k in the slider frame."""
@@ -188,7 +190,11 @@ def _parse_header(plan: object) -> dict:
         raise _FormatError("slider.parts must be a non-empty list")
     friction = _field(plan, "friction", "plan")
     limit = _field(plan, "limit_surface", "plan")
+    integration = plan.get("integration", "euler")
+    if integration not in ("euler", "trapezoidal"):
+        raise _FormatError(f"integration must be 'euler' or 'trapezoidal', got {integration!r}")
     return {
+        "integration": integration,
         "outline": outline,
         "parts": tuple(_polygon(part, f"slider.parts[{i}]", convex=True) for i, part in enumerate(parts)),
         "radius": _positive(_field(plan, "pusher_radius", "plan"), "pusher_radius"),
@@ -450,7 +456,8 @@ def _check_dynamics(plan: _Plan, tol: CheckTolerances) -> list[Violation]:
 def _quasi_static(plan: _Plan, tol: CheckTolerances, k: int) -> list[Violation]:
     rotation = _rotation(plan.poses[k, 2])
     rho = plan.tau_max / plan.f_max
-    step = rotation.T @ (plan.poses[k + 1, :2] - plan.poses[k, :2])
+    mean = rotation if plan.integration == "euler" else 0.5 * (rotation + _rotation(plan.poses[k + 1, 2]))
+    step = np.linalg.solve(mean, plan.poses[k + 1, :2] - plan.poses[k, :2])
     twist = np.append(step / rho, math.sin(plan.poses[k + 1, 2] - plan.poses[k, 2]))
     force = rotation.T @ plan.forces[k]
     torque = float(_cross(_contact_point(plan.pusher_in_slider(k), plan.outline, plan.faces[k]), force))

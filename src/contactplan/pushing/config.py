@@ -93,6 +93,10 @@ class PushingConfig:
         workspace_m: side length of the square workspace centred at the origin (m).
         max_step_rotation_rad: largest slider rotation between two knots (rad, < π/2).
         max_step_translation_m: largest slider translation between two knots (m).
+        integration: how a face-contact step maps the force to the displacement:
+            ``"euler"`` (default, the talk's forward Euler, p_{k+1} − p_k = R_k λ_k) or
+            ``"trapezoidal"`` (½ (R_k + R_{k+1}) λ_k, the exact direction for a force
+            fixed in the slider frame; see benchmarks/RESULTS.md, simulation study).
         contact_margin_m: distance the contact point keeps from both ends of a face (m;
             at most a quarter of the face's contact range). Plans pushing right at a
             corner are optimal on paper but slip off it in simulation (benchmarks/
@@ -128,6 +132,7 @@ class PushingConfig:
     max_step_rotation_rad: float = math.pi / 3
     max_step_translation_m: float = 0.2
     contact_margin_m: float = 0.015
+    integration: str = "euler"
     relaxation: RelaxationOptions = field(default_factory=RelaxationOptions)
     solver: SolverChoice = field(default_factory=SolverChoice)
     num_paths: int = 5
@@ -166,5 +171,7 @@ class PushingConfig:
             )
         if not (isinstance(self.improvement_gap, (int, float)) and math.isfinite(self.improvement_gap) and self.improvement_gap >= 0):
             raise InputError(f"PushingConfig.improvement_gap must be a non-negative finite number; got {self.improvement_gap!r}.")
+        if self.integration not in ("euler", "trapezoidal"):
+            raise InputError(f"PushingConfig.integration must be 'euler' or 'trapezoidal'; got {self.integration!r}.")
         if self.nlp_solver not in ("snopt", "ipopt"):
             raise InputError(f"PushingConfig.nlp_solver must be 'snopt' or 'ipopt'; got {self.nlp_solver!r}.")

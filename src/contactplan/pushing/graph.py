@@ -113,6 +113,7 @@ def face_modes(problem: PushingProblem) -> list[FaceContactMode]:
                 max_force=cfg.max_step_translation_m / rho,
                 max_rotation=cfg.max_step_rotation_rad,
                 costs=cfg.costs,
+                integration=cfg.integration,
             )
         )
     if not modes:

@@ -140,6 +140,9 @@ class FaceContactMode:
             ends at the goal). As linear equalities they are multiplied with every
             variable in the relaxation, and they keep flows that split at the vertex
             from starting or ending the push at different poses.
+        integration: ``"euler"``: p_{k+1} − p_k = R_k λ_k (the talk's); ``"trapezoidal"``:
+            p_{k+1} − p_k = ½ (R_k + R_{k+1}) λ_k, the direction of the chord of a push
+            with a force fixed in the slider frame (Euler's is off by half the turn).
     """
 
     name: str
@@ -158,6 +161,7 @@ class FaceContactMode:
     costs: CostConfig
     first_pose: tuple[float, float, float, float] | None = None
     last_pose: tuple[float, float, float, float] | None = None
+    integration: str = "euler"
 
     @property
     def tangent(self) -> np.ndarray:
@@ -188,8 +192,9 @@ class FaceContactMode:
     def add_to(self, prog, redundant: bool = False) -> FaceVariables:
         """Add this mode's variables, constraints and costs to ``prog``.
 
-        With ``redundant``, also add constraints implied by the others on SO(2) that
-        tighten the relaxation: R_kᵀ (p_{k+1} − p_k) = λ_k and ‖p_{k+1} − p_k‖² = ‖λ_k‖².
+        With ``redundant`` (Euler integration only), also add constraints implied by the
+        others on SO(2) that tighten the relaxation: R_kᵀ (p_{k+1} − p_k) = λ_k and
+        ‖p_{k+1} − p_k‖² = ‖λ_k‖² (under the trapezoidal rule both are of degree > 2).
         A knot with a known pose enters as constants, so every constraint touching it
         drops a degree: the relaxation then multiplies the (now linear) dynamics,
         torque and rotation-limit constraints of that step with all the others.
@@ -219,12 +224,15 @@ class FaceContactMode:
             prog.AddLinearConstraint(lam[k, 1] <= self.mu * lam[k, 0])
             prog.AddLinearConstraint(-lam[k, 1] <= self.mu * lam[k, 0])
             f_S = self.force_in_slider_frame(lam[k])
-            step = _rot(c[k], s[k]) @ f_S
+            rotation = _rot(c[k], s[k])
+            if self.integration == "trapezoidal":
+                rotation = 0.5 * (rotation + _rot(c[k + 1], s[k + 1]))
+            step = rotation @ f_S
             for d in range(2):
                 _constrain(prog, p[k + 1, d] - p[k, d] - step[d], 0.0, 0.0, "dynamics")
             torque = r[0] * f_S[1] - r[1] * f_S[0]
             _constrain(prog, c[k] * s[k + 1] - s[k] * c[k + 1] - torque, 0.0, 0.0, "torque")
-            if redundant:
+            if redundant and self.integration == "euler":
                 self._add_redundant(prog, p, c, s, f_S, k)
             _constrain(prog, c[k] * c[k + 1] + s[k] * s[k + 1], math.cos(self.max_rotation), np.inf, "rotation")
             prog.AddQuadraticCost(self._step_cost(p, c, s, lam, k), is_convex=True)

@@ -117,6 +117,7 @@ def problem_header(problem: PushingProblem) -> dict:
         "pusher_radius": ph.pusher_radius_m,
         "friction": {"table": ph.friction_table, "pusher": ph.friction_pusher},
         "limit_surface": {"f_max": ls.f_max, "tau_max": ls.tau_max},
+        "integration": problem.config.integration,
         "start": problem.start.tolist(),
         "goal": problem.goal.tolist(),
         "pusher_start": problem.pusher_start.tolist(),
