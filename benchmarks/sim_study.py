@@ -13,6 +13,7 @@ Writes ``benchmarks/results/sim_study.{json,csv,md,png}`` (override with --out-d
 Usage::
 
     python benchmarks/sim_study.py [--sliders box tee] [--limit N] [--workers 2] [--instances FILE]
+        [--tag sim_study] [--config-json '{"integration": "trapezoidal"}']
 """
 
 from __future__ import annotations
@@ -32,7 +33,9 @@ from pathlib import Path
 from runinfo import (
     Checkpoint,
     add_instance_arguments,
+    config_record,
     finish,
+    planner_config,
     run_in_workers,
     run_meta,
     save_figure,
@@ -49,7 +52,7 @@ MODES = {"open_loop": "open", "closed_loop": "closed"}
 log = logging.getLogger("sim_study")
 
 
-def run_one(instance, description) -> dict:
+def run_one(instance, description, overrides: dict) -> dict:
     """Plan and replay one instance; never raises (failures are reported)."""
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     import pydrake.common  # noqa: F401  (configures the "drake" logger; quiet it after)
@@ -64,7 +67,9 @@ def run_one(instance, description) -> dict:
              "source_sha1": source_fingerprint()}
     try:
         slider = resolve_slider(instance.slider_name, description)
-        problem = PushingProblem(slider, instance.start, instance.goal, instance.pusher_start, instance.pusher_goal)
+        problem = PushingProblem(
+            slider, instance.start, instance.goal, instance.pusher_start, instance.pusher_goal, planner_config(overrides)
+        )
         plan = PushingPlanner().plan(problem)
         entry.update(plan_time_s=plan.stats["times"]["total"], gap=plan.gap)
         for mode, simulate in MODES.items():
@@ -166,11 +171,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--out-dir", type=Path, default=HERE / "results")
     parser.add_argument("--tag", default="sim_study", help="file stem of the results")
+    parser.add_argument("--config-json", default="{}", help='PushingConfig overrides as JSON, e.g. \'{"integration": "trapezoidal"}\'')
     args = parser.parse_args(argv)
     setup_run()
     started = time.time()
     descriptions, instances = selected_instances(args)
-    log.info("%d instances on %d worker(s)", len(instances), args.workers)
+    overrides = json.loads(args.config_json)
+    log.info("%d instances on %d worker(s), planner overrides %s", len(instances), args.workers, overrides)
 
     def crashed(inst, exc):
         return {"index": inst.index, "slider": inst.slider_name, "success": False, "error": repr(exc)}
@@ -185,13 +192,14 @@ def main(argv: list[str] | None = None) -> int:
             log.info("instance %3d %-9s FAILED: %s", inst.index, inst.slider_name, entry["error"])
 
     partial = Checkpoint(args.out_dir / f"{args.tag}.partial.jsonl")
-    jobs = [(inst, (inst, descriptions.get(inst.slider_name))) for inst in instances]
+    jobs = [(inst, (inst, descriptions.get(inst.slider_name), overrides)) for inst in instances]
     entries = run_in_workers(run_one, jobs, args.workers, partial, "sim study", crashed, report)
     entries.sort(key=lambda e: e["index"])
     rows = summarize(entries)
     meta = run_meta(argv, args.workers, started)
     drift = source_drift(meta, entries)
-    meta.update(instances=str(args.instances), limit=args.limit, sliders=args.sliders)
+    meta.update(instances=str(args.instances), limit=args.limit, sliders=args.sliders, config_overrides=overrides,
+                config=config_record(overrides))
     stem = args.out_dir / args.tag
     stem.parent.mkdir(parents=True, exist_ok=True)
     stem.with_suffix(".json").write_text(json.dumps({"meta": meta, "summary": rows, "entries": entries}, indent=1, default=float))
@@ -199,7 +207,8 @@ def main(argv: list[str] | None = None) -> int:
     table = markdown_table(rows)
     stem.with_suffix(".md").write_text(
         f"# Simulation study: open and closed loop\n\nRun {meta['date']} on {meta['machine']}, drake {meta['drake']}, "
-        f"{args.workers} worker(s), wall time {meta['wall_time_s']:.0f} s.\n\nCommand: `{meta['command']}`\n\n" + drift + table
+        f"{args.workers} worker(s), wall time {meta['wall_time_s']:.0f} s, planner overrides {overrides}.\n\n"
+        f"Command: `{meta['command']}`\n\n" + drift + table
     )
     plot(entries, stem.with_suffix(".png"))
     return finish(partial, stem, table)
