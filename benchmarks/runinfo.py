@@ -123,26 +123,35 @@ def source_drift(meta: dict, entries: list[dict]) -> str:
 def run_in_workers(worker, jobs: list[tuple], workers: int, partial: "Checkpoint", desc: str, crashed, report) -> list[dict]:
     """Run ``worker(*args)`` for every ``(task, args)`` of ``jobs``, each in a fresh process.
 
-    Shows a progress bar, checkpoints every entry, logs it with ``report(task, entry)``;
-    a worker process that dies gives the entry ``crashed(task, exc)`` instead. Returns the
-    entries in completion order.
+    At most ``workers`` processes run at a time, each in its own one-process pool, so a
+    process that dies (out of memory, or a native abort such as a Rust panic in a solver)
+    only loses its own task: that entry becomes ``crashed(task, exc)`` and the others go
+    on. Shows a progress bar, checkpoints every entry, logs it with ``report(task, entry)``;
+    returns the entries in completion order.
     """
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     from tqdm import tqdm
 
-    entries = []
-    with ProcessPoolExecutor(max_workers=max(1, workers), max_tasks_per_child=1) as pool:
-        futures = {pool.submit(worker, *args): task for task, args in jobs}
-        for future in tqdm(as_completed(futures), total=len(futures), desc=desc, unit="run"):
-            task = futures[future]
-            try:
-                entry = future.result()
-            except Exception as exc:  # the worker process died (e.g. out of memory)
-                entry = crashed(task, exc)
-            entries.append(entry)
-            partial.add(entry)
-            report(task, entry)
+    entries, queue, running = [], list(jobs), {}
+    with tqdm(total=len(queue), desc=desc, unit="run") as bar:
+        while queue or running:
+            while queue and len(running) < max(1, workers):
+                task, args = queue.pop(0)
+                pool = ProcessPoolExecutor(max_workers=1)
+                running[pool.submit(worker, *args)] = (task, pool)
+            done, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in done:
+                task, pool = running.pop(future)
+                try:
+                    entry = future.result()
+                except Exception as exc:  # the worker process died
+                    entry = crashed(task, exc)
+                pool.shutdown(wait=False)
+                entries.append(entry)
+                partial.add(entry)
+                report(task, entry)
+                bar.update()
     return entries
 
 
