@@ -23,6 +23,11 @@ FORCE_TOL_N = 1e-6
 """Forces below this norm (N) count as zero: the interval is out of contact."""
 
 
+def wrap_angle(angle):
+    """Angle(s) wrapped to (−π, π]."""
+    return np.pi - np.mod(np.pi - np.asarray(angle, dtype=float), 2 * np.pi)
+
+
 def contact_intervals(forces: np.ndarray) -> np.ndarray:
     """(N,) bool: interval k (from knot k to k + 1) is in contact, ‖F_k‖ > ``FORCE_TOL_N``."""
     return np.linalg.norm(np.asarray(forces, dtype=float).reshape(-1, 2), axis=1) > FORCE_TOL_N

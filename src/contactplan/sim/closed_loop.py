@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from contactplan.pushing.problem import rotation
+from contactplan.pushing.reference import wrap_angle
 from contactplan.sim.mpc import FaceMPC, MPCConfig
 from contactplan.sim.open_loop import PlanMotion, Recorder, Simulation, place
 from contactplan.sim.pusher_slider import FaceModel
@@ -106,14 +107,14 @@ class PlanFollower:
         if phase.face is not None and t_plan + dt > phase.t_end_s and isinstance(controller, FaceMPC):
             end_pose = self.motion.state_at(phase.t_end_s)[0]
             error = pose - end_pose
-            settled = np.linalg.norm(error[:2]) <= self.mpc_config.settle_position_m and abs(
-                float(np.pi - np.mod(np.pi - error[2], 2 * np.pi))
-            ) <= self.mpc_config.settle_angle_rad
+            settled = (
+                np.linalg.norm(error[:2]) <= self.mpc_config.settle_position_m
+                and abs(float(wrap_angle(error[2]))) <= self.mpc_config.settle_angle_rad
+            )
             if not settled and controller.extension_s < self.mpc_config.max_extension_s:
                 controller.extension_s += dt
                 self.delay_s += dt
                 t_plan -= dt
-        phase = self.phases[index]
         if t_plan < 0 or phase.face is None or t_plan >= self.phases[-1].t_end_s:
             return self._free(index, max(t_plan, 0.0), pose, pusher, dt)
         face = face_model(self.document, phase.face, self.mu)

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from contactplan.pushing.reference import wrap_angle
 from contactplan.sim.pusher_slider import FaceModel
 
 
@@ -75,10 +76,6 @@ class MPCConfig:
     max_extension_s: float = 2.0
 
 
-def _wrap(angle: float) -> float:
-    return float(np.pi - np.mod(np.pi - angle, 2 * np.pi))
-
-
 class FaceMPC:
     """The controller of one contact phase on ``face`` between ``t_start_s`` and ``t_end_s``.
 
@@ -120,7 +117,7 @@ class FaceMPC:
         x_ref = np.array([r[0] for r in refs])
         u_ref = np.array([self._nominal_input(r[0], r[1]) for r in refs[:-1]])
         delta0 = x - x_ref[0]
-        delta0[2] = _wrap(delta0[2])
+        delta0[2] = wrap_angle(delta0[2])
         # The contact keeps ``contact_margin_m`` from the face ends, or if it is already
         # closer, does not move further out.
         margin = min(c.contact_margin_m, 0.25 * self.face.length_m)
@@ -147,7 +144,7 @@ class FaceMPC:
             f, a, b = self._linearization(x_ref[k], u_ref[k], mode)
             step = np.eye(4) + h * a
             drift = x_ref[k] + h * f - x_ref[k + 1]
-            drift[2] = _wrap(drift[2])
+            drift[2] = wrap_angle(drift[2])
             phi, gamma, psi = step @ phi, step @ gamma, step @ psi + drift
             gamma[:, 2 * k : 2 * k + 2] += h * b
             rows.append((phi.copy(), gamma.copy(), psi.copy()))

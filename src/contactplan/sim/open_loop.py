@@ -21,17 +21,12 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from contactplan.errors import InputError, check_finite
-from contactplan.pushing.reference import contact_intervals, interpolate_knots
+from contactplan.pushing.reference import contact_intervals, interpolate_knots, wrap_angle
 from contactplan.sim.scene import SimConfig, build_scene
 
 log = logging.getLogger(__name__)
 
 SIM_FORMAT = "contactplan.pushing.sim/1"
-
-
-def _wrap(angle: np.ndarray | float) -> np.ndarray | float:
-    """Angle wrapped to (−π, π]."""
-    return np.pi - np.mod(np.pi - np.asarray(angle), 2 * np.pi)
 
 
 @dataclass(frozen=True)
@@ -226,10 +221,10 @@ def simulate_plan(document: dict, config: SimConfig | None = None) -> Simulation
 def plan_metrics(slider, slider_plan, goal, tilt) -> dict:
     """Final error against ``goal`` and largest deviation from the plan of a simulated run."""
     deviation = np.linalg.norm(slider[:, :2] - slider_plan[:, :2], axis=1)
-    angle_deviation = np.abs(_wrap(slider[:, 2] - slider_plan[:, 2]))
+    angle_deviation = np.abs(wrap_angle(slider[:, 2] - slider_plan[:, 2]))
     return {
         "final_position_error_m": float(np.linalg.norm(slider[-1, :2] - goal[:2])),
-        "final_angle_error_rad": float(abs(_wrap(slider[-1, 2] - goal[2]))),
+        "final_angle_error_rad": float(abs(wrap_angle(slider[-1, 2] - goal[2]))),
         "max_position_deviation_m": float(deviation.max()),
         "max_angle_deviation_rad": float(angle_deviation.max()),
         "max_tilt_rad": float(tilt),

@@ -16,6 +16,7 @@ import numpy as np
 
 from contactplan.errors import InputError
 from contactplan.pushing.problem import rotation
+from contactplan.pushing.reference import wrap_angle
 
 log = logging.getLogger(__name__)
 
@@ -82,7 +83,7 @@ def plot_simulation(plan: dict, sim: dict, path: str | Path) -> Path:
     ax.legend(loc="best", fontsize=7)
 
     deviation = 1e3 * np.linalg.norm(q_sim[:, :2] - q_plan[:, :2], axis=1)
-    angle = np.degrees(np.abs(np.pi - np.mod(np.pi - (q_sim[:, 2] - q_plan[:, 2]), 2 * np.pi)))
+    angle = np.degrees(np.abs(wrap_angle(q_sim[:, 2] - q_plan[:, 2])))
     ax_d.plot(t, deviation, color="#2c3e50")
     ax_d.set_ylabel("‖p_sim − p_plan‖ (mm)")
     ax_a.plot(t, angle, color="#8e44ad")
