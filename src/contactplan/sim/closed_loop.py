@@ -117,13 +117,14 @@ class PlanFollower:
                 t_plan -= dt
         if t_plan < 0 or phase.face is None or t_plan >= self.phases[-1].t_end_s:
             return self._free(index, max(t_plan, 0.0), pose, pusher, dt)
-        face = face_model(self.document, phase.face, self.mu)
         if self.active is None or self.active[0] != index:
+            face = face_model(self.document, phase.face, self.mu)
             plan_pose, plan_pusher = self.motion.state_at(phase.t_start_s + 1e-9)
             a_plan = face.position_of(_body(plan_pose, plan_pusher))
             self.active = (index, FaceMPC(face, self._reference(face, a_plan), phase.t_start_s, phase.t_end_s, self.mpc_config))
             self.command = np.asarray(pusher, dtype=float).copy()
         controller = self.active[1]
+        face = controller.face
         a = face.position_of(_body(pose, pusher))
         u, family = controller.control(t_plan, np.append(pose, a))
         self.families[family] += 1
