@@ -76,3 +76,46 @@ def test_forbidden_vertex_moves_the_flow_until_allowed_again():
     assert sample_paths(g, "s", "t", relaxed, 3) == [("s", "A", "t")]
     g.allow_all()
     assert solve_relaxation(g, "s", "t", SolverChoice()).lower_bound <= 7.5 + 1e-5
+
+
+def test_paths_are_enumerated_and_cycles_rejected():
+    from contactplan.errors import InputError
+    from contactplan.gcs import all_paths, count_paths
+
+    g = two_routes()
+    assert count_paths(g, "s", "t") == 2
+    assert sorted(all_paths(g, "s", "t")) == [("s", "A", "t"), ("s", "B1", "B2", "t")]
+    g.add_edge("B2", "B1")
+    with pytest.raises(InputError, match="cycle"):
+        all_paths(g, "s", "t")
+
+
+def test_path_bound_is_the_cheapest_restriction_and_reuses_known_costs():
+    from contactplan.gcs import path_bound
+
+    g = two_routes()
+    bound = path_bound(g, "s", "t", SolverChoice())
+    assert bound.lower_bound == pytest.approx(7.5, abs=1e-5)
+    assert bound.best_path == ("s", "B1", "B2", "t")
+    assert (bound.paths, bound.solved, bound.infeasible, bound.failed) == (2, 2, 0, 0)
+    # A known cost is taken as given: here a (false) cheaper one wins and is not re-solved.
+    again = path_bound(g, "s", "t", SolverChoice(), known={("s", "A", "t"): 5.0})
+    assert again.solved == 1 and again.lower_bound == 5.0 and again.best_path == ("s", "A", "t")
+
+
+def test_path_bound_falls_back_where_a_restriction_fails(monkeypatch):
+    import contactplan.gcs.shortest_path as sp
+
+    g = two_routes()
+    real = sp.restrict
+
+    def failing(graph, path, choice):
+        if path == ("s", "B1", "B2", "t"):
+            return sp.PathCandidate(path, float("inf"), {}, "SolverSpecificError", 0.0)
+        return real(graph, path, choice)
+
+    monkeypatch.setattr(sp, "restrict", failing)
+    # The failed path is not certified by its (unknown) restriction: the fallback bounds it.
+    bound = sp.path_bound(g, "s", "t", SolverChoice(), fallback=6.0)
+    assert bound.failed == 1 and bound.lower_bound == 6.0
+    assert sp.path_bound(g, "s", "t", SolverChoice()).lower_bound == -np.inf

@@ -5,17 +5,31 @@ named *ports* -- affine expressions of the vertex variables, such as the first a
 last state of a trajectory segment. Edges equate the port of one vertex with the port of
 the next. :mod:`~contactplan.gcs.graph` wires the graph by name,
 :mod:`~contactplan.gcs.shortest_path` solves the convex relaxation (a certified lower
-bound), samples paths from its flows and solves the convex restriction on each.
+bound), samples paths from its flows and solves the convex restriction on each (or on every
+path, for the tightest bound the vertex sets give).
 """
 
 from contactplan.gcs.graph import ConvexGraph, VertexProgram
-from contactplan.gcs.shortest_path import PathCandidate, RelaxedSolution, restrict, solve_relaxation
+from contactplan.gcs.shortest_path import (
+    PathBound,
+    PathCandidate,
+    RelaxedSolution,
+    all_paths,
+    count_paths,
+    path_bound,
+    restrict,
+    solve_relaxation,
+)
 
 __all__ = [
     "ConvexGraph",
+    "PathBound",
     "PathCandidate",
     "RelaxedSolution",
     "VertexProgram",
+    "all_paths",
+    "count_paths",
+    "path_bound",
     "restrict",
     "solve_relaxation",
 ]

@@ -4,7 +4,8 @@ The relaxation replaces each binary edge variable by a flow φ_e ∈ [0, 1] and 
 vertex constraint x ∈ X by its perspective z ∈ φ X; its optimum is a certified lower
 bound on every path's cost. Paths are drawn from the flows (randomized rounding,
 Drake's ``SamplePaths``); on each path the *convex restriction* fixes the binaries and
-solves the remaining convex program.
+solves the remaining convex program. On a small acyclic graph the restrictions of *all*
+paths give the tightest bound the vertex sets allow (:func:`path_bound`).
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from contactplan.errors import InfeasibleProblemError, SolverError
+from contactplan.errors import InfeasibleProblemError, InputError, SolverError
 from contactplan.gcs.graph import ConvexGraph
 from contactplan.relax.solvers import SolverChoice, status_name
 
@@ -190,3 +191,130 @@ def restrict(graph: ConvexGraph, path: tuple[str, ...], choice: SolverChoice) ->
         return PathCandidate(path, float("inf"), {}, status, elapsed)
     values = {name: graph.vertex_values(name, result) for name in path}
     return PathCandidate(path, float(result.get_optimal_cost()), values, status, elapsed)
+
+
+def count_paths(graph: ConvexGraph, source: str, target: str) -> int:
+    """Number of ``source``–``target`` paths (dynamic programming over the edges).
+
+    Raises:
+        InputError: a cycle is reachable from ``source`` (paths are then unbounded).
+    """
+    out: dict[str, list[str]] = {}
+    for u, v in graph.edges:
+        out.setdefault(u, []).append(v)
+    counts: dict[str, int] = {}
+    active: set[str] = set()
+
+    def count(u: str) -> int:
+        if u == target:
+            return 1
+        if u in counts:
+            return counts[u]
+        if u in active:
+            raise InputError(f"the graph has a cycle through {u!r}: its paths cannot be enumerated")
+        active.add(u)
+        counts[u] = sum(count(v) for v in out.get(u, ()))
+        active.discard(u)
+        return counts[u]
+
+    return count(source)
+
+
+def all_paths(graph: ConvexGraph, source: str, target: str) -> list[tuple[str, ...]]:
+    """Every ``source``–``target`` path of an acyclic graph (depth first, in edge order)."""
+    count_paths(graph, source, target)  # rejects cycles
+    out: dict[str, list[str]] = {}
+    for u, v in graph.edges:
+        out.setdefault(u, []).append(v)
+    paths: list[tuple[str, ...]] = []
+    stack: list[tuple[str, tuple[str, ...]]] = [(source, (source,))]
+    while stack:
+        u, prefix = stack.pop()
+        if u == target:
+            paths.append(prefix)
+            continue
+        stack.extend((v, prefix + (v,)) for v in reversed(out.get(u, [])))
+    return paths
+
+
+@dataclass(frozen=True)
+class PathBound:
+    """The least convex-restriction cost over every path.
+
+    Attributes:
+        lower_bound: min over paths p of the restriction cost R_p, or ``fallback`` where
+            that is lower and some restriction failed numerically (an unsolved path is
+            not certified by anything but the fallback).
+        best_path: the path of the least R_p (None if none was solved).
+        paths: paths in the graph.
+        solved: paths whose restriction was solved here (the others were ``known``).
+        infeasible: paths whose restriction is infeasible (R_p = ∞).
+        failed: paths whose restriction failed numerically.
+        solve_time_s: wall-clock time of the restrictions solved here.
+    """
+
+    lower_bound: float
+    best_path: tuple[str, ...] | None
+    paths: int
+    solved: int
+    infeasible: int
+    failed: int
+    solve_time_s: float
+
+
+def path_bound(
+    graph: ConvexGraph,
+    source: str,
+    target: str,
+    choice: SolverChoice,
+    known: dict[tuple[str, ...], float] | None = None,
+    fallback: float = -np.inf,
+    progress_every: int = 50,
+) -> PathBound:
+    """Lower bound min_p R_p over all ``source``–``target`` paths p.
+
+    Every solution follows one path p and costs at least the restriction R_p on it (the
+    vertex sets relax the original constraints), so min_p R_p bounds every solution from
+    below. It is at least the GCS relaxation's bound, whose feasible set contains every
+    restriction's (a path is a 0/1 flow); the gap between the two is what relaxing the
+    path choice loses. Costs one restriction per path: use it on graphs with few paths.
+
+    Args:
+        known: restriction costs already solved (∞ for infeasible paths); not solved again.
+        fallback: bound used for a path whose restriction fails numerically (e.g. the
+            relaxation's lower bound).
+        progress_every: log a progress line every this many restrictions.
+    """
+    known = dict(known or {})
+    paths = all_paths(graph, source, target)
+    start = time.perf_counter()
+    costs: dict[tuple[str, ...], float] = {}
+    solved = failed = 0
+    for path in paths:
+        if path in known:
+            costs[path] = known[path]
+            continue
+        candidate = restrict(graph, path, choice)
+        solved += 1
+        if np.isfinite(candidate.cost):
+            costs[path] = candidate.cost
+        elif candidate.status in _INFEASIBLE:
+            costs[path] = np.inf
+        else:
+            failed += 1
+        if progress_every and solved % progress_every == 0:
+            log.info("path bound: %d of %d restrictions solved", solved, len(paths) - len(known))
+    finite = {p: c for p, c in costs.items() if np.isfinite(c)}
+    best = min(finite, key=finite.get) if finite else None
+    bound = finite[best] if best is not None else np.inf
+    if failed:
+        bound = min(bound, fallback)
+    return PathBound(
+        float(bound),
+        best,
+        len(paths),
+        solved,
+        sum(1 for c in costs.values() if not np.isfinite(c)),
+        failed,
+        time.perf_counter() - start,
+    )
