@@ -143,6 +143,7 @@ def test_cli_push_writes_plan_figure_and_animation(tmp_path, capsys):
         (["--slider", "box", "--start", "-0.2,0,0"], "overlaps"),
         (["--slider", "box"], "--start X,Y,THETA is required"),
         (["--slider", "box", "--start", "0.1,0,0", "--max-contacts", "0"], "max_contacts must be an integer ≥ 1"),
+        (["--slider", "box", "--start", "0.1,0,0", "--path-bound", "-1"], "path_bound_max_paths must be an integer ≥ 0"),
     ],
 )
 def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys, argv, message):
@@ -178,7 +179,7 @@ def test_batch_keeps_going_and_reports_failures(tmp_path):
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary[1]["plan"] and check_plan_file(tmp_path / "out" / summary[1]["plan"]) == []
     assert set(summary[1]) >= {"slider", "start", "goal", "success", "lower_bound", "cost", "gap", "times", "plan", "error"}
-    assert set(summary[1]["times"]) == {"build", "relax", "round", "total"}
+    assert set(summary[1]["times"]) == {"build", "relax", "round", "bound", "total"}
 
 
 def test_solver_failure_is_reported_not_raised(monkeypatch):
@@ -206,6 +207,30 @@ def test_parallel_rounding_gives_the_serial_plan():
     assert plans[0].modes == plans[1].modes
     assert plans[0].cost == pytest.approx(plans[1].cost, rel=1e-6)
     assert all(check_plan(p.document) == [] for p in plans)
+
+
+def test_path_bound_tightens_the_relaxation_bound_and_is_certified_by_a_restriction():
+    from contactplan.gcs import restrict
+    from contactplan.pushing.graph import build_mode_graph
+
+    problem = PushingProblem(
+        standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=PushingConfig(max_contacts=2, path_bound_max_paths=500)
+    )
+    plan = PushingPlanner().plan(problem)
+    bounds = plan.stats["bounds"]
+    assert bounds["failed"] == 0 and bounds["path_count"] <= 500
+    assert bounds["relaxation"] - 1e-6 <= bounds["paths"] == plan.lower_bound <= plan.stats["restriction_cost"] + 1e-6
+    assert plan.gap == pytest.approx((plan.cost - plan.lower_bound) / plan.lower_bound)
+    assert check_plan(plan.document) == []
+    # The bound is the restriction of a real path of the graph, solved again from scratch.
+    mg = build_mode_graph(problem)
+    again = restrict(mg.graph, tuple(bounds["best_path"]), problem.config.solver)
+    assert again.cost == pytest.approx(plan.lower_bound, rel=1e-4)
+    # Over the limit, the relaxation's bound is kept.
+    small = PushingProblem(problem.slider, problem.start, problem.goal, config=PushingConfig(max_contacts=2, path_bound_max_paths=1))
+    kept = PushingPlanner().plan(small)
+    assert kept.stats["bounds"]["paths"] is None
+    assert kept.lower_bound == pytest.approx(bounds["relaxation"], rel=1e-6)
 
 
 def test_instance_selection_keeps_file_order_per_slider():

@@ -64,6 +64,10 @@ def _add_push(sub) -> None:
         "--improve", type=int, default=None, metavar="N",
         help="rounds of looking for a cheaper plan while its gap exceeds 35 %% (default 1; 0: keep the first plan)",
     )
+    p.add_argument(
+        "--path-bound", type=int, default=None, metavar="N",
+        help="certify with the restriction of every path when the graph has at most N paths (tighter, ~45 ms per path; default off)",
+    )
     p.add_argument("--dense", action="store_true", help="dense (one block per mode) instead of band-sparse SDP")
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the animation")
     p.add_argument("--workers", type=int, default=1, help="batch: parallel worker processes")
@@ -83,6 +87,8 @@ def _push_config(args):
         kwargs["max_contacts"] = args.max_contacts
     if args.improve is not None:
         kwargs["improvement_rounds"] = args.improve
+    if args.path_bound is not None:
+        kwargs["path_bound_max_paths"] = args.path_bound
     if args.dense:
         kwargs["relaxation"] = RelaxationOptions(sparsity="dense")
     return PushingConfig(**kwargs)

@@ -128,6 +128,7 @@ def plan_instance(
                 "equality_violation": plan.stats["tightness"]["equality_violation"],
             },
             restriction_cost=plan.stats["restriction_cost"],
+            bounds=plan.stats["bounds"],
             problem_size=plan.stats["problem_size"],
         )
         if out_dir is not None:

@@ -105,6 +105,12 @@ class PushingConfig:
         solver: conic solver for the GCS relaxation and restrictions.
         num_paths: candidate paths drawn from the relaxed flows and rounded.
         nlp_solver: ``"snopt"`` (default) or ``"ipopt"`` for the final local polish.
+        snopt_major_iterations: SNOPT's major iteration limit (its own default: 1000).
+            Where SNOPT reaches it, it has usually stalled near a point it cannot
+            certify to the optimality tolerance (up to 1.7 s on a box path) and IPOPT
+            finishes the path. 400 against 1000 on 40 box and sugar box instances,
+            paired: rounding ×0.94 / ×0.75 in median, no plan more expensive (200:
+            ×0.88 / ×0.60, one box plan 6 % more expensive).
         rounding_threads: local NLPs solved at the same time (Drake's SolveInParallel).
         exclusion_rounds: when no sampled path rounds to a valid plan, times the
             relaxation is solved again without the last contacts of the paths tried.
@@ -116,6 +122,13 @@ class PushingConfig:
             (0.35: on the public instances a round pays off on the T and the convex
             sliders and rarely on the box, whose median time it would push past 5 s at
             0.2; see benchmarks/RESULTS.md).
+        path_bound_max_paths: 0 (default): the plan's lower bound is the GCS
+            relaxation's. N > 0: when the graph has at most N source–target paths, the
+            convex restriction of every path is solved as well and the least of their
+            costs becomes the lower bound -- the tightest the per-mode SDPs certify,
+            above the relaxation's by what relaxing the path choice loses. One
+            restriction per path (~45 ms): the box's tree has 130–270 paths, the T's
+            thousands (see benchmarks/RESULTS.md, bound study).
         pusher_speed_mps: nominal pusher speed used to time the knots (m/s).
         seed: seed of the randomized path sampling.
     """
@@ -137,15 +150,17 @@ class PushingConfig:
     solver: SolverChoice = field(default_factory=SolverChoice)
     num_paths: int = 5
     nlp_solver: str = "snopt"
+    snopt_major_iterations: int = 400
     rounding_threads: int = 2
     exclusion_rounds: int = 3
     improvement_rounds: int = 1
     improvement_gap: float = 0.35
+    path_bound_max_paths: int = 0
     pusher_speed_mps: float = 0.1
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1), ("max_histories", 1), ("route_slack", 0), ("rounding_threads", 1), ("exclusion_rounds", 0), ("improvement_rounds", 0)):
+        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1), ("max_histories", 1), ("route_slack", 0), ("rounding_threads", 1), ("exclusion_rounds", 0), ("improvement_rounds", 0), ("path_bound_max_paths", 0), ("snopt_major_iterations", 1)):
             value = getattr(self, name)
             if name == "max_contacts" and value is None:
                 continue

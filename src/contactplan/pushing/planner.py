@@ -8,6 +8,8 @@
               valid one is kept. If none is valid, or the plan's gap is above
               ``improvement_gap``, the relaxation is solved again without the contacts
               tried and the new paths are rounded (the bound stays the first one).
+4. bound  -- optionally (``path_bound_max_paths``), on a graph with few paths, the
+              restriction of every path: their least cost replaces the relaxation's bound.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from dataclasses import asdict
 import numpy as np
 
 from contactplan.errors import InfeasibleProblemError, SolverError
-from contactplan.gcs.shortest_path import restrict, sample_paths, solve_relaxation
+from contactplan.gcs.shortest_path import count_paths, path_bound, restrict, sample_paths, solve_relaxation
 from contactplan.pushing.checker import check_plan
 from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_mode_graph
 from contactplan.pushing.plan import Plan, physical_knots, problem_header
@@ -110,8 +112,11 @@ class PushingPlanner:
                 status="rounding_failed",
             )
         candidate, polished, document = best
+        bounds = self._bounds(problem, mg, relaxed.lower_bound, attempts, document)
+        t_bound = time.perf_counter() - t0 - t_build - t_relax - t_round
         document["stats"] = {
-            "times": {"build": t_build, "relax": t_relax, "round": t_round, "total": time.perf_counter() - t0},
+            "times": {"build": t_build, "relax": t_relax, "round": t_round, "bound": t_bound, "total": time.perf_counter() - t0},
+            "bounds": bounds,
             "relaxation_status": relaxed.status,
             "improvement_rounds": improvements,
             "restriction_cost": candidate.cost,
@@ -131,6 +136,51 @@ class PushingPlanner:
             [m for m in plan.modes if m.startswith("face")],
         )
         return plan
+
+    @staticmethod
+    def _bounds(problem, mg, relaxation_bound: float, attempts: list[dict], document: dict) -> dict:
+        """Lower bounds of the plan; with ``path_bound_max_paths`` the path bound replaces
+        the relaxation's in ``document`` (lower_bound, gap) when the graph is small enough.
+
+        Restrictions solved while rounding are reused; the larger of the two bounds is
+        kept (both are valid; they differ by solver tolerance where they should agree).
+        """
+        cfg = problem.config
+        bounds: dict = {"relaxation": relaxation_bound, "paths": None}
+        if not cfg.path_bound_max_paths:
+            return bounds
+        paths = count_paths(mg.graph, SOURCE, TARGET)
+        bounds["path_count"] = paths
+        if paths > cfg.path_bound_max_paths:
+            log.info("[bound] %d paths > path_bound_max_paths = %d, keeping the relaxation's bound", paths, cfg.path_bound_max_paths)
+            return bounds
+        known = {}
+        for attempt in attempts:
+            if "restriction_cost" in attempt:
+                known[tuple(attempt["path"])] = attempt["restriction_cost"]
+            elif attempt["restriction"] in ("InfeasibleConstraints", "InfeasibleOrUnbounded"):
+                known[tuple(attempt["path"])] = float("inf")
+        log.info("[bound] convex restrictions of the %d paths (%d solved while rounding)", paths, len(known))
+        result = path_bound(mg.graph, SOURCE, TARGET, cfg.solver, known=known, fallback=relaxation_bound)
+        bound = max(relaxation_bound, result.lower_bound)
+        bounds.update(
+            paths=result.lower_bound,
+            best_path=list(result.best_path) if result.best_path else None,
+            solved=result.solved,
+            infeasible=result.infeasible,
+            failed=result.failed,
+        )
+        log.info(
+            "[bound] %.5g (relaxation %.5g, +%.1f %%) in %.1f s, %d restrictions failed",
+            bound,
+            relaxation_bound,
+            100 * (bound - relaxation_bound) / abs(relaxation_bound),
+            result.solve_time_s,
+            result.failed,
+        )
+        document["lower_bound"] = bound
+        document["gap"] = (document["cost"] - bound) / abs(bound)
+        return bounds
 
     @staticmethod
     def _exclude_tried(problem, mg, tried, label):

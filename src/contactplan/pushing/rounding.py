@@ -75,13 +75,15 @@ IPOPT_RECHECK_MAX_ITER = 200
 plan it needs fewer, and a truly infeasible path costs at most ~0.5 s."""
 
 
-def _snopt_options():
-    """SNOPT options: tight tolerances, the plan must pass the checker."""
+def _snopt_options(major_iterations: int):
+    """SNOPT options: tight tolerances (the plan must pass the checker) and at most
+    ``major_iterations`` major iterations (``PushingConfig.snopt_major_iterations``)."""
     from pydrake.solvers import SnoptSolver, SolverOptions
 
     options = SolverOptions()
     options.SetOption(SnoptSolver.id(), "Major feasibility tolerance", 1e-9)
     options.SetOption(SnoptSolver.id(), "Major optimality tolerance", 1e-7)
+    options.SetOption(SnoptSolver.id(), "Major iterations limit", major_iterations)
     return options
 
 
@@ -107,13 +109,13 @@ def _solvers(preferred: str):
     return [(n, s) for n, s in order if s.available() and s.enabled()]
 
 
-def _options(name: str, previous_status: str | None):
+def _options(name: str, previous_status: str | None, snopt_major_iterations: int):
     """Options of solver ``name``, given the status of the solver tried before it (if any).
 
     IPOPT as fallback gets a bounded iteration budget (see ``IPOPT_*_MAX_ITER``).
     """
     if name == "snopt":
-        return _snopt_options()
+        return _snopt_options(snopt_major_iterations)
     if previous_status is None:
         return _ipopt_options(None)
     recheck = previous_status == "InfeasibleConstraints"
@@ -198,7 +200,10 @@ def polish_all(
             batch = [k for k in pending if nlps[k].restriction_cost < best][: cfg.rounding_threads]
             if not batch:
                 break
-            options = [_options(name, None if results[k] is None else status_name(results[k])) for k in batch]
+            options = [
+                _options(name, None if results[k] is None else status_name(results[k]), cfg.snopt_major_iterations)
+                for k in batch
+            ]
             start = time.perf_counter()
             solved = _solve_all([nlps[k] for k in batch], name, options, cfg.rounding_threads)
             share = (time.perf_counter() - start) / len(batch)
