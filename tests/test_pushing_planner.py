@@ -209,6 +209,26 @@ def test_parallel_rounding_gives_the_serial_plan():
     assert all(check_plan(p.document) == [] for p in plans)
 
 
+def test_ipopt_never_solves_two_programs_at_once(monkeypatch):
+    # MUMPS (IPOPT's linear solver) is not thread-safe: parallel IPOPT solves changed results.
+    import contactplan.pushing.rounding as rounding
+
+    calls = []
+    real = rounding._solve_all
+
+    def recording(nlps, name, options, threads):
+        calls.append((name, len(nlps), threads))
+        return real(nlps, name, options, threads)
+
+    monkeypatch.setattr(rounding, "_solve_all", recording)
+    config = PushingConfig(nlp_solver="ipopt", rounding_threads=2)
+    plan = PushingPlanner().plan(PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=config))
+    assert check_plan(plan.document) == []
+    assert any(name == "ipopt" for name, _, _ in calls)
+    assert all((n, threads) == (1, 1) for name, n, threads in calls if name == "ipopt")
+    assert rounding._threads("snopt", 2) == 2
+
+
 def test_path_bound_tightens_the_relaxation_bound_and_is_certified_by_a_restriction():
     from contactplan.gcs import restrict
     from contactplan.pushing.graph import build_mode_graph

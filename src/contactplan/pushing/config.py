@@ -111,7 +111,8 @@ class PushingConfig:
             finishes the path. 400 against 1000 on 40 box and sugar box instances,
             paired: rounding ×0.94 / ×0.75 in median, no plan more expensive (200:
             ×0.88 / ×0.60, one box plan 6 % more expensive).
-        rounding_threads: local NLPs solved at the same time (Drake's SolveInParallel).
+        rounding_threads: local SNOPT NLPs solved at the same time (Drake's
+            SolveInParallel); IPOPT, whose MUMPS is not thread-safe, solves one at a time.
         exclusion_rounds: when no sampled path rounds to a valid plan, times the
             relaxation is solved again without the last contacts of the paths tried.
         improvement_rounds: when the plan found has a gap above ``improvement_gap``,

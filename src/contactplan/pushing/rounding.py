@@ -157,6 +157,17 @@ def _program(problem: PushingProblem, mg: ModeGraph, candidate: PathCandidate) -
     return _Nlp(path, prog, handles, candidate.cost)
 
 
+THREAD_SAFE_NLP_SOLVERS = ("snopt",)
+"""NLP solvers whose solves may run at the same time. IPOPT's linear solver (MUMPS) is not
+thread-safe: on 13 box rounding programs, 15 of 52 IPOPT results solved two at a time
+differed from the serial ones (other optima, failures), against 0 of 52 for SNOPT."""
+
+
+def _threads(solver_name: str, threads: int) -> int:
+    """NLPs of ``solver_name`` to solve at the same time (1 unless it is thread-safe)."""
+    return max(1, threads) if solver_name in THREAD_SAFE_NLP_SOLVERS else 1
+
+
 def _solve_all(nlps: list[_Nlp], solver_name: str, options: list, threads: int) -> list:
     """Solve every program with one solver, ``threads`` at a time (Drake's SolveInParallel)."""
     from pydrake.common import Parallelism
@@ -178,7 +189,8 @@ def polish_all(
 ) -> list[PolishedPath]:
     """Solve the original program on each candidate path, warm-started from its restriction.
 
-    Paths go cheapest restriction first, ``config.rounding_threads`` at a time, and a path
+    Paths go cheapest restriction first, ``config.rounding_threads`` at a time (SNOPT;
+    IPOPT one at a time, see ``THREAD_SAFE_NLP_SOLVERS``), and a path
     is only solved while its restriction cost (a lower bound on its cost) is below ``bound``
     and below the best cost found so far. The preferred solver runs first; the other one
     then retries, under the same rule, the paths the first did not converge on. Returns
@@ -195,9 +207,10 @@ def polish_all(
             pending = list(order)
         else:
             pending = [k for k in order if results[k] is not None and not results[k].is_success()]
+        threads = _threads(name, cfg.rounding_threads)
         while pending:
             best = min([bound] + [r.get_optimal_cost() for r in results if r is not None and r.is_success()])
-            batch = [k for k in pending if nlps[k].restriction_cost < best][: cfg.rounding_threads]
+            batch = [k for k in pending if nlps[k].restriction_cost < best][:threads]
             if not batch:
                 break
             options = [
@@ -205,7 +218,7 @@ def polish_all(
                 for k in batch
             ]
             start = time.perf_counter()
-            solved = _solve_all([nlps[k] for k in batch], name, options, cfg.rounding_threads)
+            solved = _solve_all([nlps[k] for k in batch], name, options, threads)
             share = (time.perf_counter() - start) / len(batch)
             for k, result in zip(batch, solved):
                 results[k], used[k] = result, name
