@@ -59,34 +59,35 @@ def losses(entry: dict) -> dict:
     }
 
 
+def _mean(rows: list[dict], key: str) -> float:
+    return statistics.fmean(r[key] for r in rows) if rows else float("nan")
+
+
+def _median(rows: list[dict], key: str) -> float:
+    return statistics.median(r[key] for r in rows) if rows else float("nan")
+
+
 def summarize(entries: list[dict]) -> list[dict]:
     rows = []
     for slider in dict.fromkeys(e["slider"] for e in entries):
         group = [e for e in entries if e["slider"] == slider]
         ok = [losses(e) for e in group if e["success"] and e.get("bounds", {}).get("paths") is not None]
-
-        def mean(key):
-            return statistics.fmean(r[key] for r in ok) if ok else float("nan")
-
-        def median(key):
-            return statistics.median(r[key] for r in ok) if ok else float("nan")
-
         rows.append(
             {
                 "slider": slider,
                 "runs": len(group),
                 "bounded": len(ok),
-                "paths_median": median("path_count"),
-                "gap_relaxation_mean": mean("gap_relaxation"),
+                "paths_median": _median(ok, "path_count"),
+                "gap_relaxation_mean": _mean(ok, "gap_relaxation"),
                 "gap_relaxation_max": max((r["gap_relaxation"] for r in ok), default=float("nan")),
-                "gap_paths_mean": mean("gap_paths"),
+                "gap_paths_mean": _mean(ok, "gap_paths"),
                 "gap_paths_max": max((r["gap_paths"] for r in ok), default=float("nan")),
-                "gcs_loss_mean": mean("gcs_loss"),
+                "gcs_loss_mean": _mean(ok, "gcs_loss"),
                 "gcs_loss_max": max((r["gcs_loss"] for r in ok), default=float("nan")),
-                "path_choice_mean": mean("path_choice"),
-                "sdp_loss_mean": mean("sdp_loss"),
-                "bound_time_median_s": median("bound_time_s"),
-                "total_median_s": median("total_s"),
+                "path_choice_mean": _mean(ok, "path_choice"),
+                "sdp_loss_mean": _mean(ok, "sdp_loss"),
+                "bound_time_median_s": _median(ok, "bound_time_s"),
+                "total_median_s": _median(ok, "total_s"),
             }
         )
     return rows
