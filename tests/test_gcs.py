@@ -109,7 +109,10 @@ def test_path_bound_falls_back_where_a_restriction_fails(monkeypatch):
     g = two_routes()
     real = sp.restrict
 
+    seen = []
+
     def failing(graph, path, choice):
+        seen.append(dict(choice.extra_options).get("iterative_refinement_enable"))
         if path == ("s", "B1", "B2", "t"):
             return sp.PathCandidate(path, float("inf"), {}, "SolverSpecificError", 0.0)
         return real(graph, path, choice)
@@ -119,3 +122,4 @@ def test_path_bound_falls_back_where_a_restriction_fails(monkeypatch):
     bound = sp.path_bound(g, "s", "t", SolverChoice(), fallback=6.0)
     assert bound.failed == 1 and bound.lower_bound == 6.0
     assert sp.path_bound(g, "s", "t", SolverChoice()).lower_bound == -np.inf
+    assert seen and all(flag == 1 for flag in seen)  # Clarabel refines: fewer aborts over many solves

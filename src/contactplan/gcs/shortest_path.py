@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -284,8 +284,15 @@ def path_bound(
         fallback: bound used for a path whose restriction fails numerically (e.g. the
             relaxation's lower bound).
         progress_every: log a progress line every this many restrictions.
+
+    With Clarabel the restrictions run with iterative refinement on (~20 % slower each,
+    costs equal to 1e-6), unless ``choice`` sets it.
     """
     known = dict(known or {})
+    if choice.name == "clarabel" and "iterative_refinement_enable" not in dict(choice.extra_options):
+        # Hundreds of solves per call: without iterative refinement Clarabel's rare
+        # "Eigval error" panic, which aborts the process, hit 15 of 80 box-like instances.
+        choice = replace(choice, extra_options=choice.extra_options + (("iterative_refinement_enable", 1),))
     paths = all_paths(graph, source, target)
     start = time.perf_counter()
     costs: dict[tuple[str, ...], float] = {}

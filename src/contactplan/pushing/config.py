@@ -108,9 +108,10 @@ class PushingConfig:
         snopt_major_iterations: SNOPT's major iteration limit (its own default: 1000).
             Where SNOPT reaches it, it has usually stalled near a point it cannot
             certify to the optimality tolerance (up to 1.7 s on a box path) and IPOPT
-            finishes the path. 400 against 1000 on 40 box and sugar box instances,
-            paired: rounding ×0.94 / ×0.75 in median, no plan more expensive (200:
-            ×0.88 / ×0.60, one box plan 6 % more expensive).
+            finishes the path. 400 against 1000 on the 40 box and sugar box instances,
+            paired (benchmarks/results/compare_snopt.*): rounding ×0.91 / ×0.82 in
+            median, no plan more expensive. 200 was faster still in an earlier A/B but
+            made one box plan 6 % more expensive.
         rounding_threads: local SNOPT NLPs solved at the same time (Drake's
             SolveInParallel); IPOPT, whose MUMPS is not thread-safe, solves one at a time.
         exclusion_rounds: when no sampled path rounds to a valid plan, times the
