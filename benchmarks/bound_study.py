@@ -26,13 +26,12 @@ import argparse
 import csv
 import json
 import logging
-import math
 import statistics
 import sys
 import time
 from pathlib import Path
 
-from runinfo import add_instance_arguments, config_record, planner_config, run_meta, save_figure, setup_run
+from runinfo import add_instance_arguments, config_record, percent, planner_config, run_meta, save_figure, setup_run
 
 HERE = Path(__file__).resolve().parent
 SLIDERS = ["box", "sugar_box", "triangle", "convex_4"]
@@ -93,10 +92,6 @@ def summarize(entries: list[dict]) -> list[dict]:
     return rows
 
 
-def _pct(x: float) -> str:
-    return f"{100 * x:.1f} %" if math.isfinite(x) else "n/a"
-
-
 def markdown(rows: list[dict]) -> str:
     head = (
         "| slider | bounded / runs | paths (median) | gap vs relaxation: mean / max | gap vs path bound: mean / max "
@@ -105,8 +100,8 @@ def markdown(rows: list[dict]) -> str:
     )
     lines = [
         f"| {r['slider']} | {r['bounded']} / {r['runs']} | {r['paths_median']:.0f} "
-        f"| {_pct(r['gap_relaxation_mean'])} / {_pct(r['gap_relaxation_max'])} | {_pct(r['gap_paths_mean'])} / {_pct(r['gap_paths_max'])} "
-        f"| {_pct(r['gcs_loss_mean'])} / {_pct(r['gcs_loss_max'])} | {_pct(r['path_choice_mean'])} | {_pct(r['sdp_loss_mean'])} "
+        f"| {percent(r['gap_relaxation_mean'])} / {percent(r['gap_relaxation_max'])} | {percent(r['gap_paths_mean'])} / {percent(r['gap_paths_max'])} "
+        f"| {percent(r['gcs_loss_mean'])} / {percent(r['gcs_loss_max'])} | {percent(r['path_choice_mean'])} | {percent(r['sdp_loss_mean'])} "
         f"| {r['bound_time_median_s']:.1f} | {r['total_median_s']:.1f} |"
         for r in rows
     ]

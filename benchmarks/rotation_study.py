@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-from runinfo import Checkpoint, config_record, finish, planner_config, run_in_workers, run_meta, save_figure, setup_run, source_drift, source_fingerprint
+from runinfo import Checkpoint, config_record, finish, percent, planner_config, run_in_workers, run_meta, save_figure, setup_run, source_drift, source_fingerprint
 
 HERE = Path(__file__).resolve().parent
 TRANSLATIONS = ((0.0, 0.0), (-0.1, 0.05), (0.1, -0.1), (0.05, 0.12))
@@ -156,10 +156,6 @@ def summarize(entries: list[dict]) -> list[dict]:
     return rows
 
 
-def _pct(x: float) -> str:
-    return f"{100 * x:.1f} %" if math.isfinite(x) else "n/a"
-
-
 def markdown(rows: list[dict]) -> str:
     head = (
         "| Δθ (rad) | ok / runs | lower bound | restriction | cost | gap | GCS loss median (max) "
@@ -168,9 +164,9 @@ def markdown(rows: list[dict]) -> str:
     )
     lines = [
         f"| {r['dtheta']:.3f} | {r['success']}/{r['runs']} | {r['lower_bound_median']:.3f} | {r['restriction_median']:.3f} "
-        f"| {r['cost_median']:.3f} | {_pct(r['gap_median'])} | {_pct(r['gcs_loss_median'])} ({_pct(r['gcs_loss_max'])}) "
-        f"| {_pct(r['sdp_loss_median'])} ({_pct(r['sdp_loss_max'])}) "
-        f"| {_pct(r['in_place_gcs_loss'])} / {_pct(r['in_place_sdp_loss'])} "
+        f"| {r['cost_median']:.3f} | {percent(r['gap_median'])} | {percent(r['gcs_loss_median'])} ({percent(r['gcs_loss_max'])}) "
+        f"| {percent(r['sdp_loss_median'])} ({percent(r['sdp_loss_max'])}) "
+        f"| {percent(r['in_place_gcs_loss'])} / {percent(r['in_place_sdp_loss'])} "
         f"| {r['max_equality_violation']:.2e} | {r['max_eigenvalue_ratio']:.2e} | {r['total_median_s']:.1f} |"
         for r in rows
     ]
@@ -239,7 +235,7 @@ def main(argv: list[str] | None = None) -> int:
     def report(spec, entry):
         if entry["success"]:
             log.info("Δθ %.3f start %s: L %.3f R %.3f C %.3f, GCS loss %s, SDP loss %s", entry["dtheta"], entry["start"],
-                     entry["lower_bound"], entry["restriction_cost"], entry["cost"], _pct(entry["gcs_loss"]), _pct(entry["sdp_loss"]))
+                     entry["lower_bound"], entry["restriction_cost"], entry["cost"], percent(entry["gcs_loss"]), percent(entry["sdp_loss"]))
         else:
             log.warning("Δθ %.3f start %s FAILED: %s", entry["dtheta"], entry["start"], entry["error"])
 

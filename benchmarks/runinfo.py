@@ -179,6 +179,13 @@ def finish(partial: Checkpoint, stem: Path, table: str) -> int:
     return 0
 
 
+def percent(x: float) -> str:
+    """A fraction as "12.3 %" ("n/a" if it is not finite)."""
+    import math
+
+    return f"{100 * x:.1f} %" if math.isfinite(x) else "n/a"
+
+
 def save_figure(fig, path: Path) -> None:
     """Write a study's figure (tight layout, 110 dpi) and release it."""
     import matplotlib.pyplot as plt
