@@ -66,7 +66,7 @@ def _add_push(sub) -> None:
     )
     p.add_argument(
         "--path-bound", type=int, default=None, metavar="N",
-        help="certify with the restriction of every path when the graph has at most N paths (tighter, ~45 ms per path; default off)",
+        help="certify with the restriction of every path when the graph has at most N paths (tighter, ~50–60 ms per path; default off)",
     )
     p.add_argument("--dense", action="store_true", help="dense (one block per mode) instead of band-sparse SDP")
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the animation")

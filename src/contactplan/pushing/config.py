@@ -129,7 +129,7 @@ class PushingConfig:
             convex restriction of every path is solved as well and the least of their
             costs becomes the lower bound -- the tightest the per-mode SDPs certify,
             above the relaxation's by what relaxing the path choice loses. One
-            restriction per path (~45 ms): the box's tree has 130–270 paths, the T's
+            restriction per path (~50–60 ms): the box's tree has 130–270 paths, the T's
             thousands (see benchmarks/RESULTS.md, bound study).
         pusher_speed_mps: nominal pusher speed used to time the knots (m/s).
         seed: seed of the randomized path sampling.
