@@ -74,3 +74,13 @@ def test_bad_options_are_named():
         RelaxationOptions(variant="sos")
     with pytest.raises(InputError, match="sparsity"):
         RelaxationOptions(sparsity="chordal")
+
+
+def test_solver_choice_sets_an_option_without_losing_the_others():
+    from contactplan.relax import SolverChoice
+
+    base = SolverChoice(extra_options=(("static_regularization_constant", 1e-7), ("iterative_refinement_enable", 0)))
+    refined = base.with_option("iterative_refinement_enable", 1)
+    assert dict(refined.extra_options) == {"static_regularization_constant": 1e-7, "iterative_refinement_enable": 1}
+    assert refined.sets("iterative_refinement_enable") and not SolverChoice().sets("iterative_refinement_enable")
+    assert base.extra_options[1] == ("iterative_refinement_enable", 0)  # frozen: the original is unchanged

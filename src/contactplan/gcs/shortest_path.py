@@ -12,13 +12,13 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from contactplan.errors import InfeasibleProblemError, InputError, SolverError
 from contactplan.gcs.graph import ConvexGraph
-from contactplan.relax.solvers import SolverChoice, status_name
+from contactplan.relax.solvers import INFEASIBLE_STATUSES, SolverChoice, status_name
 
 log = logging.getLogger(__name__)
 
@@ -74,7 +74,7 @@ def _options(choice: SolverChoice, max_paths: int = 0, seed: int = 0):
     options.max_rounded_paths = 0
     options.solver = choice.make()
     options.solver_options = choice.options()
-    if choice.name == "clarabel" and "iterative_refinement_enable" not in dict(choice.extra_options):
+    if choice.name == "clarabel" and not choice.sets("iterative_refinement_enable"):
         options.solver_options.SetOption(ClarabelSolver.id(), "iterative_refinement_enable", 0)
     options.max_rounding_trials = max(100, 20 * max_paths)
     options.rounding_seed = seed
@@ -100,9 +100,6 @@ _CLARABEL_RETRIES = (
 )
 
 
-_INFEASIBLE = ("InfeasibleConstraints", "InfeasibleOrUnbounded")
-
-
 def _solve_with_retries(choice: SolverChoice, solve, preprocessing: bool = True):
     """``solve(options)`` with the default settings, then with each of ``_CLARABEL_RETRIES``
     (Clarabel only) until it succeeds or proves infeasibility; returns (result, status, attempts).
@@ -121,7 +118,7 @@ def _solve_with_retries(choice: SolverChoice, solve, preprocessing: bool = True)
             options.solver_options.SetOption(ClarabelSolver.id(), key, value)
         result = solve(options)
         status = status_name(result)
-        if result.is_success() or status in _INFEASIBLE:
+        if result.is_success() or status in INFEASIBLE_STATUSES:
             break
         log.info("%s stopped with %s%s under %s", choice.name, status, _solver_status(result), label)
     return result, status, len(retries)
@@ -147,7 +144,7 @@ def solve_relaxation(
     )
     elapsed = time.perf_counter() - start
     if not result.is_success():
-        if status in _INFEASIBLE:
+        if status in INFEASIBLE_STATUSES:
             raise InfeasibleProblemError(
                 f"the GCS relaxation is infeasible ({choice.name} status {status}): the goal cannot be reached",
                 status=status,
@@ -193,15 +190,28 @@ def restrict(graph: ConvexGraph, path: tuple[str, ...], choice: SolverChoice) ->
     return PathCandidate(path, float(result.get_optimal_cost()), values, status, elapsed)
 
 
+def certified_cost(cost: float, status: str) -> float | None:
+    """What a restriction solve certifies about its path: its cost, ∞ where the solver
+    proved the path infeasible, or None where it failed (nothing is certified)."""
+    if np.isfinite(cost):
+        return float(cost)
+    return np.inf if status in INFEASIBLE_STATUSES else None
+
+
+def _successors(graph: ConvexGraph) -> dict[str, list[str]]:
+    out: dict[str, list[str]] = {}
+    for u, v in graph.edges:
+        out.setdefault(u, []).append(v)
+    return out
+
+
 def count_paths(graph: ConvexGraph, source: str, target: str) -> int:
     """Number of ``source``–``target`` paths (dynamic programming over the edges).
 
     Raises:
         InputError: a cycle is reachable from ``source`` (paths are then unbounded).
     """
-    out: dict[str, list[str]] = {}
-    for u, v in graph.edges:
-        out.setdefault(u, []).append(v)
+    out = _successors(graph)
     counts: dict[str, int] = {}
     active: set[str] = set()
 
@@ -223,9 +233,7 @@ def count_paths(graph: ConvexGraph, source: str, target: str) -> int:
 def all_paths(graph: ConvexGraph, source: str, target: str) -> list[tuple[str, ...]]:
     """Every ``source``–``target`` path of an acyclic graph (depth first, in edge order)."""
     count_paths(graph, source, target)  # rejects cycles
-    out: dict[str, list[str]] = {}
-    for u, v in graph.edges:
-        out.setdefault(u, []).append(v)
+    out = _successors(graph)
     paths: list[tuple[str, ...]] = []
     stack: list[tuple[str, tuple[str, ...]]] = [(source, (source,))]
     while stack:
@@ -280,7 +288,8 @@ def path_bound(
     path choice loses. Costs one restriction per path: use it on graphs with few paths.
 
     Args:
-        known: restriction costs already solved (∞ for infeasible paths); not solved again.
+        known: restriction costs already solved (∞ for infeasible paths, see
+            :func:`certified_cost`); not solved again.
         fallback: bound used for a path whose restriction fails numerically (e.g. the
             relaxation's lower bound).
         progress_every: log a progress line every this many restrictions.
@@ -289,10 +298,10 @@ def path_bound(
     costs equal to 1e-6), unless ``choice`` sets it.
     """
     known = dict(known or {})
-    if choice.name == "clarabel" and "iterative_refinement_enable" not in dict(choice.extra_options):
+    if choice.name == "clarabel" and not choice.sets("iterative_refinement_enable"):
         # Hundreds of solves per call: without iterative refinement Clarabel's rare
         # "Eigval error" panic, which aborts the process, hit 15 of 80 box-like instances.
-        choice = replace(choice, extra_options=choice.extra_options + (("iterative_refinement_enable", 1),))
+        choice = choice.with_option("iterative_refinement_enable", 1)
     paths = all_paths(graph, source, target)
     start = time.perf_counter()
     costs: dict[tuple[str, ...], float] = {}
@@ -303,12 +312,11 @@ def path_bound(
             continue
         candidate = restrict(graph, path, choice)
         solved += 1
-        if np.isfinite(candidate.cost):
-            costs[path] = candidate.cost
-        elif candidate.status in _INFEASIBLE:
-            costs[path] = np.inf
-        else:
+        cost = certified_cost(candidate.cost, candidate.status)
+        if cost is None:
             failed += 1
+        else:
+            costs[path] = cost
         if progress_every and solved % progress_every == 0:
             log.info("path bound: %d of %d restrictions solved", solved, len(paths) - len(known))
     finite = {p: c for p, c in costs.items() if np.isfinite(c)}

@@ -43,9 +43,7 @@ def plan_document(problem: PushingProblem) -> dict:
 
 def with_iterative_refinement(config: PushingConfig) -> PushingConfig:
     """``config`` with Clarabel's iterative refinement switched on."""
-    options = dict(config.solver.extra_options)
-    options["iterative_refinement_enable"] = 1
-    return replace(config, solver=replace(config.solver, extra_options=tuple(options.items())))
+    return replace(config, solver=config.solver.with_option("iterative_refinement_enable", 1))
 
 
 def _logging_setup() -> dict:

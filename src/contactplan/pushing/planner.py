@@ -22,7 +22,7 @@ from dataclasses import asdict
 import numpy as np
 
 from contactplan.errors import InfeasibleProblemError, SolverError
-from contactplan.gcs.shortest_path import count_paths, path_bound, restrict, sample_paths, solve_relaxation
+from contactplan.gcs.shortest_path import certified_cost, count_paths, path_bound, restrict, sample_paths, solve_relaxation
 from contactplan.pushing.checker import check_plan
 from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_mode_graph
 from contactplan.pushing.plan import Plan, physical_knots, problem_header
@@ -156,10 +156,9 @@ class PushingPlanner:
             return bounds
         known = {}
         for attempt in attempts:
-            if "restriction_cost" in attempt:
-                known[tuple(attempt["path"])] = attempt["restriction_cost"]
-            elif attempt["restriction"] in ("InfeasibleConstraints", "InfeasibleOrUnbounded"):
-                known[tuple(attempt["path"])] = float("inf")
+            cost = certified_cost(attempt.get("restriction_cost", float("inf")), attempt["restriction"])
+            if cost is not None:
+                known[tuple(attempt["path"])] = cost
         log.info("[bound] convex restrictions of the %d paths (%d solved while rounding)", paths, len(known))
         result = path_bound(mg.graph, SOURCE, TARGET, cfg.solver, known=known, fallback=relaxation_bound)
         bound = max(relaxation_bound, result.lower_bound)

@@ -8,7 +8,7 @@ licensed. Solver failures become :class:`~contactplan.errors.SolverError` /
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Literal
 
 from contactplan.errors import InfeasibleProblemError, InputError, SolverError
@@ -16,6 +16,9 @@ from contactplan.errors import InfeasibleProblemError, InputError, SolverError
 log = logging.getLogger(__name__)
 
 ConicSolverName = Literal["clarabel", "scs", "csdp", "mosek"]
+
+INFEASIBLE_STATUSES = ("InfeasibleConstraints", "InfeasibleOrUnbounded")
+"""Statuses (of :func:`status_name`) by which a solver proves a program infeasible."""
 
 
 @dataclass(frozen=True)
@@ -41,6 +44,16 @@ class SolverChoice:
             )
         if not (self.tolerance > 0):
             raise InputError(f"solver tolerance must be positive; got {self.tolerance!r}.")
+
+    def sets(self, name: str) -> bool:
+        """Whether ``extra_options`` sets the solver option ``name``."""
+        return name in dict(self.extra_options)
+
+    def with_option(self, name: str, value: float | int | str) -> SolverChoice:
+        """A copy with the solver option ``name`` set to ``value`` (replacing an earlier value)."""
+        options = dict(self.extra_options)
+        options[name] = value
+        return replace(self, extra_options=tuple(options.items()))
 
     def make(self):
         """Return a pydrake solver instance, checking it can run here."""
@@ -91,7 +104,7 @@ def solve_convex(prog, choice: SolverChoice = SolverChoice(), what: str = "relax
     status = status_name(result)
     if result.is_success():
         return result
-    if status in ("InfeasibleConstraints", "InfeasibleOrUnbounded"):
+    if status in INFEASIBLE_STATUSES:
         raise InfeasibleProblemError(
             f"the {what} is infeasible ({choice.name} status {status})", status=status
         )
