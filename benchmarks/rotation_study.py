@@ -16,7 +16,10 @@ blocks), and separates the two losses of the optimality gap:
 * SDP loss = (C − R)/R: lost by relaxing the non-convex dynamics of the path's modes
   (the spectrahedra); C ≥ R because the restriction is a relaxation of the NLP on that path.
 
-(1 + gap) = (1 + GCS loss)(1 + SDP loss). A loss is NaN when its denominator is ~0 (the
+(1 + gap) = (1 + GCS loss)(1 + SDP loss). With ``--config-json '{"path_bound_max_paths": N}'``
+the planner also solves the restriction of every path (the path bound P, L ≤ P ≤ R), and the
+GCS loss splits further into (P − L)/L, what the relaxed path choice itself loses, and
+(R − P)/P, the price of rounding a path other than the cheapest restriction. A loss is NaN when its denominator is ~0 (the
 trivial in-place case Δθ = 0 at the origin, which has nothing to push). Writes
 ``benchmarks/results/rotation_study.{json,csv,md,png}``.
 
@@ -64,7 +67,10 @@ def instances(steps: int, limit: int | None) -> list[dict]:
 
 
 def loss(numerator: float, denominator: float) -> float:
-    return (numerator - denominator) / denominator if abs(denominator) > _TINY else float("nan")
+    """(numerator − denominator)/denominator; NaN if the denominator is ~0 or NaN."""
+    if not (math.isfinite(denominator) and abs(denominator) > _TINY):
+        return float("nan")
+    return (numerator - denominator) / denominator
 
 
 def run_one(spec: dict, slider_name: str, overrides: dict | None = None) -> dict:
@@ -83,15 +89,22 @@ def run_one(spec: dict, slider_name: str, overrides: dict | None = None) -> dict
         problem = PushingProblem(standard_slider(slider_name), spec["start"], [0.0, 0.0, 0.0], PUSHER, None, planner_config(overrides))
         plan = PushingPlanner().plan(problem)
         stats = plan.stats
-        lb, restriction, cost = plan.lower_bound, float(stats["restriction_cost"]), plan.cost
+        bounds = stats["bounds"]
+        lb, restriction, cost = float(bounds["relaxation"]), float(stats["restriction_cost"]), plan.cost
+        path_bound = bounds.get("paths")
+        path_bound = float(path_bound) if path_bound is not None and math.isfinite(path_bound) else float("nan")
         violations = stats["tightness"]["equality_violation"]
         entry.update(
             success=not check_plan(plan.document),
             lower_bound=lb,
+            path_bound=path_bound,
             restriction_cost=restriction,
             cost=cost,
             gap=loss(cost, lb),
+            gap_path_bound=loss(cost, path_bound),
             gcs_loss=loss(restriction, lb),
+            gcs_loss_exact=loss(path_bound, lb),
+            path_choice=loss(restriction, path_bound),
             sdp_loss=loss(cost, restriction),
             max_eigenvalue_ratio=float(stats["tightness"]["max_eigenvalue_ratio"]),
             equality_violation=dict(violations),
@@ -119,8 +132,8 @@ def trends(entries: list[dict]) -> dict:
     from scipy.stats import spearmanr
 
     out = {}
-    for key in ("gcs_loss", "sdp_loss", "gap", "max_equality_violation"):
-        pts = [(e["dtheta"], e[key]) for e in entries if e["success"] and not is_trivial(e) and math.isfinite(e[key])]
+    for key in ("gcs_loss", "gcs_loss_exact", "path_choice", "sdp_loss", "gap", "max_equality_violation"):
+        pts = [(e["dtheta"], e[key]) for e in entries if e["success"] and not is_trivial(e) and math.isfinite(e.get(key, math.nan))]
         if len(pts) >= 3:
             rho, p_value = spearmanr(*zip(*pts))
             out[key] = {"spearman_rho": float(rho), "p_value": float(p_value), "points": len(pts)}
@@ -144,6 +157,10 @@ def summarize(entries: list[dict]) -> list[dict]:
                 "gap_median": _median([e["gap"] for e in ok]),
                 "gcs_loss_median": _median([e["gcs_loss"] for e in ok]),
                 "sdp_loss_median": _median([e["sdp_loss"] for e in ok]),
+                "path_bound_median": _median([e["path_bound"] for e in ok]),
+                "gap_path_bound_median": _median([e["gap_path_bound"] for e in ok]),
+                "gcs_loss_exact_median": _median([e["gcs_loss_exact"] for e in ok]),
+                "path_choice_median": _median([e["path_choice"] for e in ok]),
                 "gcs_loss_max": max((e["gcs_loss"] for e in ok if math.isfinite(e["gcs_loss"])), default=float("nan")),
                 "sdp_loss_max": max((e["sdp_loss"] for e in ok if math.isfinite(e["sdp_loss"])), default=float("nan")),
                 "in_place_gcs_loss": in_place["gcs_loss"] if in_place else float("nan"),
@@ -159,14 +176,17 @@ def summarize(entries: list[dict]) -> list[dict]:
 def markdown(rows: list[dict]) -> str:
     head = (
         "| Δθ (rad) | ok / runs | lower bound | restriction | cost | gap | GCS loss median (max) "
-        "| SDP loss median (max) | in place: GCS / SDP loss | worst eq. violation | max λ₂/λ₁ | time median (s) |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "| SDP loss median (max) | in place: GCS / SDP loss | path bound P | gap vs P | (P − L)/L | (R − P)/P "
+        "| worst eq. violation | max λ₂/λ₁ | time median (s) |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = [
         f"| {r['dtheta']:.3f} | {r['success']}/{r['runs']} | {r['lower_bound_median']:.3f} | {r['restriction_median']:.3f} "
         f"| {r['cost_median']:.3f} | {percent(r['gap_median'])} | {percent(r['gcs_loss_median'])} ({percent(r['gcs_loss_max'])}) "
         f"| {percent(r['sdp_loss_median'])} ({percent(r['sdp_loss_max'])}) "
         f"| {percent(r['in_place_gcs_loss'])} / {percent(r['in_place_sdp_loss'])} "
+        f"| {r['path_bound_median']:.3f} | {percent(r['gap_path_bound_median'])} | {percent(r['gcs_loss_exact_median'])} "
+        f"| {percent(r['path_choice_median'])} "
         f"| {r['max_equality_violation']:.2e} | {r['max_eigenvalue_ratio']:.2e} | {r['total_median_s']:.1f} |"
         for r in rows
     ]
@@ -181,8 +201,13 @@ def plot(entries: list[dict], rows: list[dict], path: Path) -> None:
 
     ok = [e for e in entries if e["success"] and not is_trivial(e)]
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
-    for key, label, marker in (("gcs_loss", "GCS loss (R − L)/L", "o"), ("sdp_loss", "SDP loss (C − R)/R", "s")):
-        pts = [(e["dtheta"], 100 * e[key]) for e in ok if math.isfinite(e[key])]
+    series = (
+        ("gcs_loss", "GCS loss on the chosen path (R − L)/L", "o"),
+        ("gcs_loss_exact", "GCS loss against all paths (P − L)/L", "^"),
+        ("sdp_loss", "SDP loss (C − R)/R", "s"),
+    )
+    for key, label, marker in series:
+        pts = [(e["dtheta"], 100 * e[key]) for e in ok if math.isfinite(e.get(key, math.nan))]
         line = axes[0].scatter(*zip(*pts), marker=marker, s=20, alpha=0.6, label=label) if pts else None
         med = [(r["dtheta"], 100 * r[f"{key}_median"]) for r in rows if math.isfinite(r[f"{key}_median"])]
         if med and line is not None:
@@ -251,8 +276,8 @@ def main(argv: list[str] | None = None) -> int:
     out.mkdir(parents=True, exist_ok=True)
     stem = out / args.tag
     stem.with_suffix(".json").write_text(json.dumps({"meta": meta, "summary": rows, "trends": trend, "entries": entries}, indent=1, default=float))
-    cols = ["step", "dtheta", "translation_index", "start", "success", "lower_bound", "restriction_cost", "cost", "gap",
-            "gcs_loss", "sdp_loss", "max_equality_violation", "max_eigenvalue_ratio", "modes", "error"]
+    cols = ["step", "dtheta", "translation_index", "start", "success", "lower_bound", "path_bound", "restriction_cost", "cost",
+            "gap", "gap_path_bound", "gcs_loss", "gcs_loss_exact", "path_choice", "sdp_loss", "max_equality_violation", "max_eigenvalue_ratio", "modes", "error"]
     with open(stem.with_suffix(".csv"), "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(cols + ["total_s"])
@@ -265,7 +290,9 @@ def main(argv: list[str] | None = None) -> int:
         f"overrides {overrides}.\n\nCommand: `{meta['command']}`\n\n" + drift
         + f"Start positions {meta['translations']} (the first = the goal position: rotation in place), θ_start = ±|Δθ|, "
         "goal (0, 0, 0). L = GCS relaxation (lower bound), R = convex restriction on the chosen path, C = rounded "
-        "(NLP-polished) cost. GCS loss = (R − L)/L, SDP loss = (C − R)/R; medians and maxima over the "
+        "(NLP-polished) cost, P = least restriction cost over every source–target path (the path bound, when "
+        "`path_bound_max_paths` is set; L ≤ P ≤ R ≤ C). GCS loss = (R − L)/L, SDP loss = (C − R)/R; (P − L)/L is the "
+        "exact loss of the relaxed path choice and (R − P)/P that of choosing a path that rounds well; medians and maxima over the "
         "translations; the trivial case Δθ = 0 in place (start = goal, nothing to push) is left out of them.\n\n"
         + table
         + "\nSpearman rank correlation with |Δθ| (non-trivial runs): "
