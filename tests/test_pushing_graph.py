@@ -67,3 +67,31 @@ def test_start_at_the_goal_needs_no_contact():
     assert not any(m.startswith("face_") for m in plan.modes)
     assert plan.cost == pytest.approx(plan.lower_bound, rel=1e-4)
     assert check_plan(plan.document) == []
+
+
+def test_pose_moments_are_products_in_a_fixed_order():
+    from contactplan.pushing.modes import POSE_MOMENT_PAIRS, pose_moments
+
+    pose = [0.5, -2.0, 0.6, 0.8]
+    moments = pose_moments(pose, None)
+    assert len(POSE_MOMENT_PAIRS) == 10 and POSE_MOMENT_PAIRS[0] == (0, 0) and POSE_MOMENT_PAIRS[-1] == (3, 3)
+    assert [float(m) for m in moments] == [pose[i] * pose[j] for i, j in POSE_MOMENT_PAIRS]
+
+
+def test_pose_moments_raise_the_bound_and_still_certify_the_plan():
+    """Passing the pose's second moments between modes is valid for every path and tighter."""
+    from contactplan.pushing.checker import check_plan
+    from contactplan.pushing.planner import PushingPlanner
+
+    start, bounds = [0.1, -0.1, 2.5], {}
+    for moments in (False, True):
+        problem = PushingProblem(standard_slider("triangle"), start, [0, 0, 0], config=PushingConfig(max_contacts=2, pose_moments=moments))
+        mg = build_mode_graph(problem)
+        face = next(name for name in mg.modes if name.startswith("face_"))
+        assert {len(p) for p in mg.graph._ports[face].values()} == {16 if moments else 6}
+        bounds[moments] = solve_relaxation(mg.graph, SOURCE, TARGET, SolverChoice()).lower_bound
+    assert bounds[True] >= 1.02 * bounds[False]  # 37.23 -> 39.01 when written
+    plan = PushingPlanner().plan(problem)
+    assert check_plan(plan.document) == []
+    assert plan.lower_bound == pytest.approx(bounds[True], rel=1e-4)
+    assert plan.lower_bound <= plan.stats["restriction_cost"] + 1e-6 <= plan.cost + 2e-6

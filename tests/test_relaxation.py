@@ -84,3 +84,21 @@ def test_solver_choice_sets_an_option_without_losing_the_others():
     assert dict(refined.extra_options) == {"static_regularization_constant": 1e-7, "iterative_refinement_enable": 1}
     assert refined.sets("iterative_refinement_enable") and not SolverChoice().sets("iterative_refinement_enable")
     assert base.extra_options[1] == ("iterative_refinement_enable", 0)  # frozen: the original is unchanged
+
+
+def test_second_moment_points_at_the_product_in_a_block():
+    """min X_xx + 4 X_yy s.t. x·y = 1: the moments at the optimum are X_xx = 2, X_yy = ½, X_xy = 1."""
+    prog = MathematicalProgram()
+    x, y, z = prog.NewContinuousVariables(3, "v")
+    prog.AddBoundingBoxConstraint(0, 4, [x, y, z])
+    prog.AddQuadraticConstraint(x * y, 1, 1, QuadraticConstraint.HessianType.kIndefinite)
+    prog.AddQuadraticCost(x * x + 4 * y * y, is_convex=False)  # lifted: a cost on the moments
+    prog.AddLinearCost(z)
+    rel = relax(prog, [[x, y], [z]], RelaxationOptions(variant="shor", sparsity="band"))
+    result = solve_convex(rel.program)
+    assert result.get_optimal_cost() == pytest.approx(4.0, abs=1e-5)
+    values = {pair: result.GetSolution(rel.second_moment(*pair)) for pair in ((x, x), (y, y), (x, y), (y, x))}
+    assert values[(x, x)] == pytest.approx(2.0, abs=1e-4) and values[(y, y)] == pytest.approx(0.5, abs=1e-4)
+    assert values[(x, y)] == pytest.approx(1.0, abs=1e-5) and values[(y, x)] == values[(x, y)]
+    with pytest.raises(InputError, match="no moment block holds both"):
+        rel.second_moment(x, z)

@@ -102,6 +102,17 @@ class PushingConfig:
             corner are optimal on paper but slip off it in simulation (benchmarks/
             RESULTS.md, simulation study); one pusher radius keeps them executable.
         relaxation: products and sparsity of the SDP relaxation of face-contact modes.
+        pose_moments: the relaxed graph carries, besides the slider pose
+            (p_x, p_y, c, s) at the ends of each mode, its ten second moments
+            (p_x², p_x p_y, …, s²), read off the face modes' moment blocks and passed
+            through the non-collision modes. Without them consecutive face modes only
+            agree on the mean pose at the knot they share, and each mode's relaxation
+            may assume another spread of poses around it. Valid for every path (the
+            moments of a real pose are its products). On the public instances, paired
+            (benchmarks/results/compare_pose_moments.*): bound +1.4–2.8 % in median per
+            slider (up to +15 %), mean gap box 22.9 → 19.2 %, T 19.2 → 14.9 %, relaxation
+            ×1.25–1.43, end-to-end ×0.97–1.26. Without the position moments
+            (p_x², p_x p_y, p_y²) most of the gain is lost (box 2: +2 % instead of +9 %).
         solver: conic solver for the GCS relaxation and restrictions.
         num_paths: candidate paths drawn from the relaxed flows and rounded.
         nlp_solver: ``"snopt"`` (default) or ``"ipopt"`` for the final local polish.
@@ -149,6 +160,7 @@ class PushingConfig:
     contact_margin_m: float = 0.015
     integration: str = "euler"
     relaxation: RelaxationOptions = field(default_factory=RelaxationOptions)
+    pose_moments: bool = True
     solver: SolverChoice = field(default_factory=SolverChoice)
     num_paths: int = 5
     nlp_solver: str = "snopt"

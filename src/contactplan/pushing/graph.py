@@ -44,7 +44,7 @@ import numpy as np
 
 from contactplan.errors import InputError
 from contactplan.gcs.graph import ConvexGraph, VertexProgram
-from contactplan.pushing.modes import FaceContactMode, NonCollisionMode
+from contactplan.pushing.modes import FaceContactMode, NonCollisionMode, pose_moments
 from contactplan.pushing.problem import PushingProblem
 from contactplan.pushing.regions import Region, collision_free_regions, contact_range, region_adjacency
 from contactplan.relax.relaxation import relax
@@ -85,6 +85,11 @@ class ModeGraph:
 
 def _scaled_region(region: Region, rho: float) -> Region:
     return Region(region.A, region.b / rho, region.faces, region.distance_normal, region.distance_offset / rho)
+
+
+def _with_moments(ports: dict[str, np.ndarray], moments: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Each port followed by the second moments of its pose (``pose_moments``)."""
+    return {name: np.concatenate([value, moments[name]]) for name, value in ports.items()}
 
 
 def face_modes(problem: PushingProblem) -> list[FaceContactMode]:
@@ -135,9 +140,11 @@ class _Builder:
         self.mg = ModeGraph(graph=ConvexGraph(), regions=self.regions)
         src = problem.port_value(problem.start, problem.pusher_start)
         tgt = problem.port_value(problem.goal, problem.pusher_goal)
-        self.mg.graph.add_point(SOURCE, src)
-        self.mg.graph.add_point(TARGET, tgt)
         self.ports = {"start": src, "goal": tgt}
+        for name, value in ((SOURCE, src), (TARGET, tgt)):
+            if cfg.pose_moments:
+                value = np.concatenate([value, pose_moments(value[:4], None).astype(float)])
+            self.mg.graph.add_point(name, value)
         self.faces = [m for m in face_modes(problem) if m.face in self.region_of_face]
         self._relaxed: dict[tuple[int, bool, bool], tuple] = {}
         self.start_equals_goal = bool(np.allclose(src[:4], tgt[:4], atol=1e-9))
@@ -179,7 +186,10 @@ class _Builder:
             self._relaxed[key] = (mode, variables, relax(prog, mode.groups(variables), self.cfg.relaxation))
         mode, variables, relaxation = self._relaxed[key]
         mode = replace(mode, name=name)
-        vp = VertexProgram(relaxation.program, mode.ports(variables), variables)
+        ports = mode.ports(variables)
+        if self.cfg.pose_moments:
+            ports = _with_moments(ports, mode.moment_ports(variables, relaxation))
+        vp = VertexProgram(relaxation.program, ports, variables)
         self.mg.graph.add_vertex(name, vp, on_out_edges=self.cfg.graph_layout == "tree")
         self.mg.modes[name] = mode
         self.mg.relaxations[name] = relaxation
@@ -192,8 +202,11 @@ class _Builder:
         fixed = None if pose is None else tuple(self.ports[pose][:4])
         mode = NonCollisionMode(name, self.regions[region], self.cfg.free_steps, self.half_ws, self.cfg.costs, fixed)
         prog = MathematicalProgram()
-        variables = mode.add_to(prog)
-        self.mg.graph.add_vertex(name, VertexProgram(prog, mode.ports(variables), variables))
+        variables = mode.add_to(prog, moments=self.cfg.pose_moments)
+        ports = mode.ports(variables)
+        if self.cfg.pose_moments:
+            ports = _with_moments(ports, mode.moment_ports(variables))
+        self.mg.graph.add_vertex(name, VertexProgram(prog, ports, variables))
         self.mg.modes[name] = mode
         return name
 

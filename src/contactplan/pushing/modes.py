@@ -38,6 +38,8 @@ from contactplan.pushing.config import CostConfig
 from contactplan.pushing.regions import Region
 
 PORT_SIZE = 6
+POSE_MOMENT_PAIRS = tuple((i, j) for i in range(4) for j in range(i, 4))
+"""Index pairs into (p_x, p_y, c, s) of the ten second moments of a slider pose."""
 
 
 def _indefinite():
@@ -85,6 +87,18 @@ def _is_variable(x) -> bool:
     return isinstance(x, Variable)
 
 
+def pose_moments(pose, moment) -> np.ndarray:
+    """The second moments of the pose (p_x, p_y, c, s), in :data:`POSE_MOMENT_PAIRS` order.
+
+    A known pose (numbers) gives the products; a variable one asks ``moment(u, v)`` for
+    the variable standing for u·v in the relaxation.
+    """
+    return np.array(
+        [moment(pose[i], pose[j]) if _is_variable(pose[i]) else float(pose[i]) * float(pose[j]) for i, j in POSE_MOMENT_PAIRS],
+        dtype=object,
+    )
+
+
 def _rot(c, s) -> np.ndarray:
     return np.array([[c, -s], [s, c]])
 
@@ -110,9 +124,11 @@ class FreeVariables:
     s: object
     q: np.ndarray
     t: np.ndarray
+    moments: np.ndarray | None = None
 
     def flat(self) -> np.ndarray:
-        """The decision variables (a fixed pose holds numbers and is skipped)."""
+        """The trajectory's decision variables (a fixed pose holds numbers and is
+        skipped; the pose moments of the relaxed graph are not part of the trajectory)."""
         every = np.concatenate([self.p, [self.c, self.s], self.q.ravel(), self.t])
         return np.array([v for v in every if _is_variable(v)], dtype=object)
 
@@ -270,6 +286,14 @@ class FaceContactMode:
             for k in range(self.num_knots - 1)
         ]
 
+    def moment_ports(self, v: FaceVariables, relaxation) -> dict[str, np.ndarray]:
+        """Second moments of the pose at the first and last knot, read off ``relaxation``."""
+        ends = {"first": 0, "last": self.num_knots - 1}
+        return {
+            port: pose_moments((v.p[k, 0], v.p[k, 1], v.c[k], v.s[k]), relaxation.second_moment)
+            for port, k in ends.items()
+        }
+
     @symbolic
     def ports(self, v: FaceVariables) -> dict[str, np.ndarray]:
         q = self.pusher_position(v.a)
@@ -308,8 +332,17 @@ class NonCollisionMode:
         return self.steps + 1
 
     @symbolic
-    def add_to(self, prog) -> FreeVariables:
-        """Add this mode's variables, convex constraints and costs to ``prog``."""
+    def add_to(self, prog, moments: bool = False) -> FreeVariables:
+        """Add this mode's variables, convex constraints and costs to ``prog``.
+
+        With ``moments`` the pose y = (p_x, p_y, c, s) also gets its second moments Y
+        (:data:`POSE_MOMENT_PAIRS`; products if the pose is known, else bounded
+        variables with Y_cc + Y_ss = 1), so the relaxed graph can pass them on from one
+        face mode to the next. The moment matrix [[Y, y], [yᵀ, 1]] ⪰ 0 is not imposed
+        here: every path carries Y from a face mode, whose moment block imposes it, to
+        a face mode or the target, and a flow through this vertex is a combination of
+        such paths.
+        """
         from pydrake.solvers import LorentzConeConstraint, RotatedLorentzConeConstraint
 
         K = self.num_knots
@@ -329,6 +362,10 @@ class NonCollisionMode:
             prog.AddConstraint(
                 LorentzConeConstraint(np.array([[0, 0], [1, 0], [0, 1.0]]), np.array([1.0, 0, 0])), [c, s]
             )
+        pose = np.array([p[0], p[1], c, s], dtype=object)
+        pose_moment_values = None
+        if moments:
+            pose_moment_values = pose_moments(pose, None) if self.fixed_pose is not None else self._add_pose_moments(prog, pose, W)
         region = self.region
         for k in range(K):
             prog.AddLinearConstraint(region.A, -np.inf * np.ones(len(region.b)), region.b, q[k])
@@ -345,7 +382,22 @@ class NonCollisionMode:
             prog.AddQuadraticCost(w.w_pusher * (dx * dx + dy * dy), is_convex=True)
         if len(t):
             prog.AddLinearCost(w.w_distance * np.ones(len(t)), 0.0, t)
-        return FreeVariables(p, c, s, q, t)
+        return FreeVariables(p, c, s, q, t, pose_moment_values)
+
+    @staticmethod
+    def _add_pose_moments(prog, pose: np.ndarray, half_workspace: float) -> np.ndarray:
+        Y = prog.NewContinuousVariables(len(POSE_MOMENT_PAIRS), "Y_pose")
+        bound = np.array([half_workspace, half_workspace, 1.0, 1.0])
+        for n, (i, j) in enumerate(POSE_MOMENT_PAIRS):
+            prog.AddBoundingBoxConstraint(0.0 if i == j else -bound[i] * bound[j], bound[i] * bound[j], Y[n])
+        at = {pair: n for n, pair in enumerate(POSE_MOMENT_PAIRS)}
+        prog.AddLinearEqualityConstraint(Y[at[2, 2]] + Y[at[3, 3]] == 1.0)
+        return Y
+
+    @staticmethod
+    def moment_ports(v: FreeVariables) -> dict[str, np.ndarray]:
+        """The pose's second moments at both ends (the pose is constant in the mode)."""
+        return {"first": v.moments, "last": v.moments}
 
     def ports(self, v: FreeVariables) -> dict[str, np.ndarray]:
         head = [v.p[0], v.p[1], v.c, v.s]

@@ -70,6 +70,18 @@ class Relaxation:
     original: object
     moment_blocks: list[np.ndarray] = field(default_factory=list)
 
+    def second_moment(self, u, v):
+        """The moment variable standing for u·v, from a block holding both variables.
+
+        Blocks are laid out as Drake builds them, [[Y, y], [yᵀ, 1]]: the last row holds
+        the first moments y of the block's variables.
+        """
+        for block in self.moment_blocks:
+            ids = [x.get_id() for x in block[-1, :-1]]
+            if u.get_id() in ids and v.get_id() in ids:
+                return block[ids.index(u.get_id()), ids.index(v.get_id())]
+        raise InputError(f"no moment block holds both {u.get_name()} and {v.get_name()}.")
+
     @property
     def num_psd_blocks(self) -> int:
         return len(self.moment_blocks)
