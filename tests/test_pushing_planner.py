@@ -262,3 +262,13 @@ def test_instance_selection_keeps_file_order_per_slider():
     assert [i.index for i in select_instances(instances, limit=1)] == [0, 1]
     assert [i.index for i in select_instances(instances, ["box"], 2)] == [0, 2]
     assert select_instances(instances, ["nosuch"]) == []
+
+
+def test_cli_flags_reach_the_planner_config():
+    from contactplan.cli import _push_config, build_parser
+
+    base = ["push", "--slider", "box", "--start", "0.1,0,0", "--out", "unused"]
+    args = build_parser().parse_args(base + ["--no-pose-moments", "--path-bound", "300"])
+    cfg = _push_config(args)
+    assert cfg.pose_moments is False and cfg.path_bound_max_paths == 300
+    assert _push_config(build_parser().parse_args(base)).pose_moments is True

@@ -69,6 +69,10 @@ def _add_push(sub) -> None:
         help="certify with the restriction of every path when the graph has at most N paths (tighter, ~50–60 ms per path; default off)",
     )
     p.add_argument("--dense", action="store_true", help="dense (one block per mode) instead of band-sparse SDP")
+    p.add_argument(
+        "--no-pose-moments", action="store_true",
+        help="link consecutive modes by the mean slider pose only, not its second moments (looser, faster)",
+    )
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the animation")
     p.add_argument("--workers", type=int, default=1, help="batch: parallel worker processes")
 
@@ -91,6 +95,8 @@ def _push_config(args):
         kwargs["path_bound_max_paths"] = args.path_bound
     if args.dense:
         kwargs["relaxation"] = RelaxationOptions(sparsity="dense")
+    if args.no_pose_moments:
+        kwargs["pose_moments"] = False
     return PushingConfig(**kwargs)
 
 

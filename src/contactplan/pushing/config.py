@@ -111,7 +111,7 @@ class PushingConfig:
             moments of a real pose are its products). On the public instances, paired
             (benchmarks/results/compare_pose_moments.*): bound +1.4–2.8 % in median per
             slider (up to +15 %), mean gap box 22.9 → 19.2 %, T 19.2 → 14.9 %, relaxation
-            ×1.25–1.43, end-to-end ×0.97–1.26. Without the position moments
+            ×1.25–1.32, end-to-end ×0.97–1.26. Without the position moments
             (p_x², p_x p_y, p_y²) most of the gain is lost (box 2: +2 % instead of +9 %).
         solver: conic solver for the GCS relaxation and restrictions.
         num_paths: candidate paths drawn from the relaxed flows and rounded.

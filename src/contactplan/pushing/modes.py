@@ -4,7 +4,9 @@ All quantities are non-dimensional: lengths in units of ρ = τ_max / f_max and 
 as rates λ with the time scale folded in (quasi-static, non-dimensional time). Per
 knot k the slider state is p_k = p_WS/ρ, (c_k, s_k) = (cos θ_k, sin θ_k); the pusher
 centre in the slider frame is q = p_SP/ρ. The port of a mode at a knot is the vector
-(p_x, p_y, c, s, q_x, q_y) shared with the neighbouring mode.
+(p_x, p_y, c, s, q_x, q_y) shared with the neighbouring mode; in the relaxed graph it is
+followed by the ten second moments of the pose (:func:`pose_moments`), so that neighbours
+agree on more than the mean pose.
 
 **Face contact** (pusher sticking on face i, slider sliding on the table). With the
 contact point r(a) = (v_i + a (v_{i+1} − v_i))/ρ, a ∈ [a_lo, a_hi], and the force
