@@ -99,12 +99,12 @@ def build_chain(spec, redundant: bool = True):
 
 
 def shor(prog, groups) -> tuple[float, float]:
-    from pydrake.solvers import ClarabelSolver, MakeSemidefiniteRelaxation
-    from pydrake.symbolic import Variables
+    """The planner's degree-2 relaxation (Shor + all products, one block per group)."""
+    from pydrake.solvers import ClarabelSolver
 
-    from contactplan.relax.relaxation import _drake_options
+    from contactplan.relax.relaxation import RelaxationOptions, relax
 
-    relaxed = MakeSemidefiniteRelaxation(prog, [Variables(g) for g in groups], _drake_options("rlt"))
+    relaxed = relax(prog, groups, RelaxationOptions()).program
     started = time.perf_counter()
     result = ClarabelSolver().Solve(relaxed)
     return (result.get_optimal_cost() if result.is_success() else math.nan), time.perf_counter() - started
