@@ -7,13 +7,22 @@ where that forward simulation ends, so the chain is feasible by construction. Th
 free motion between the two contacts is left out (it is convex and does not touch the
 slider pose). Each chain is the QCQP the planner writes for two face modes (3 knots
 each, with the redundant SO(2) constraints), joined at the shared knot by equal poses, and
-is solved four ways:
+is solved six ways:
 
 * ``mean link`` — each mode's Shor + RLT relaxation (one block per knot pair), the two
   joined by their first moments only: what the relaxed graph does without
   ``PushingConfig.pose_moments``;
 * ``pose moments`` — the same plus one block over the joint's poses, so the second moments
   of the pose agree across the joint: what ``pose_moments`` does;
+* ``sectors`` (``--sectors S``, default 3) — ``pose moments`` once per arc of the joint's
+  heading: [−T, T] around the start heading (T = 120°, the most two steps can turn) cut into
+  S equal arcs, each imposed by its chord cos θ_mid c + sin θ_mid s ≥ cos(half width) in
+  both modes before relaxing; the bound is the least over the arcs. A disjunction the
+  degree-2 relaxation cannot express: it measures how much of the gap is the spread of the
+  joint's heading;
+* ``localized`` — ``pose moments`` with the localizing matrices of the contact point of
+  each mode (``PushingConfig.localize``, :mod:`contactplan.relax.localizing`): moments of
+  degree 3 in which the contact point and the force cannot come apart;
 * ``degree 4`` (``--degree4``, minutes per chain) — the sparse second Lasserre level on
   the same blocks: moments up to degree 4, every constraint multiplied into them
   (localizing blocks of the linear inequalities, equalities times all monomials of degree
@@ -25,7 +34,7 @@ Writes ``benchmarks/results/moment_study.{json,csv,md,png}``.
 
 Usage::
 
-    python benchmarks/moment_study.py [--degree4] [--starts 100] [--chains 2 4]
+    python benchmarks/moment_study.py [--degree4] [--starts 100] [--sectors 3] [--chains 2 4]
 """
 
 from __future__ import annotations
@@ -71,8 +80,9 @@ def _push(mode, at: float, turn: float, p_WS: np.ndarray, theta: float) -> tuple
     return p_WS, theta
 
 
-def build_chain(spec, redundant: bool = True):
-    """The chain's QCQP, its variable groups and the joint's pose variables.
+def build_chain(spec, redundant: bool = True, with_modes: bool = False):
+    """The chain's QCQP, its variable groups and the joint's pose variables (and, with
+    ``with_modes``, the (mode, variables) of both pushes).
 
     ``redundant`` adds the constraints implied on SO(2) (as the planner's relaxation
     does); the NLP is solved without them as well, since they change SNOPT's path.
@@ -95,7 +105,8 @@ def build_chain(spec, redundant: bool = True):
     start = (*v2.p[0], v2.c[0], v2.s[0])
     for a, b in zip(end, start):
         prog.AddLinearEqualityConstraint(a - b, 0.0)
-    return prog, first.groups(v1) + second.groups(v2), [*end, *start]
+    chain = prog, first.groups(v1) + second.groups(v2), [*end, *start]
+    return (*chain, [(first, v1), (second, v2)]) if with_modes else chain
 
 
 def shor(prog, groups) -> tuple[float, float]:
@@ -108,6 +119,39 @@ def shor(prog, groups) -> tuple[float, float]:
     started = time.perf_counter()
     result = ClarabelSolver().Solve(relaxed)
     return (result.get_optimal_cost() if result.is_success() else math.nan), time.perf_counter() - started
+
+
+def localized(spec) -> tuple[float, float]:
+    """``pose moments`` with the contact points of both modes localized (docstring)."""
+    from pydrake.solvers import ClarabelSolver
+
+    from contactplan.relax.localizing import localize_bounded
+    from contactplan.relax.relaxation import RelaxationOptions, relax
+
+    prog, groups, joint, modes = build_chain(spec, with_modes=True)
+    relaxation = relax(prog, groups + [joint], RelaxationOptions())
+    for mode, variables in modes:
+        localize_bounded(relaxation, variables.a, *mode.contact_range)
+    started = time.perf_counter()
+    result = ClarabelSolver().Solve(relaxation.program)
+    return (result.get_optimal_cost() if result.is_success() else math.nan), time.perf_counter() - started
+
+
+def sectors(spec, count: int) -> tuple[float, float]:
+    """Least ``pose moments`` bound over ``count`` arcs of the joint's heading (docstring)."""
+    reach = 2 * math.pi / 3
+    edges = np.linspace(-reach, reach, count + 1)
+    bounds, seconds = [], 0.0
+    for a, b in zip(edges[:-1], edges[1:]):
+        prog, groups, joint = build_chain(spec)
+        mid, half = 0.5 * (a + b), 0.5 * (b - a)
+        for c, s in ((joint[2], joint[3]), (joint[6], joint[7])):
+            prog.AddLinearConstraint(math.cos(mid) * c + math.sin(mid) * s >= math.cos(half))
+        bound, elapsed = shor(prog, groups + [joint])
+        bounds.append(bound)
+        seconds += elapsed
+    feasible = [b for b in bounds if math.isfinite(b)]
+    return (min(feasible) if feasible else math.nan), seconds
 
 
 def _polynomials(prog):
@@ -238,16 +282,18 @@ def gap(cost: float, bound: float) -> float:
     return (cost - bound) / bound if math.isfinite(cost) and math.isfinite(bound) else math.nan
 
 
-def run(spec, starts: int, with_degree4: bool) -> dict:
+def run(spec, starts: int, with_degree4: bool, sector_count: int = 3) -> dict:
     prog, groups, joint = build_chain(spec)
     (f1, t1, _), (f2, t2, _) = spec
     entry = {"faces": [f1, f2], "turns_rad": [t1, t2], "variables": len(prog.decision_variables())}
     entry["mean_link"], entry["mean_link_s"] = shor(prog, groups)
     entry["pose_moments"], entry["pose_moments_s"] = shor(prog, groups + [joint])
+    entry["localized"], entry["localized_s"] = localized(spec)
+    entry["sectors"], entry["sectors_s"] = sectors(spec, sector_count) if sector_count > 1 else (math.nan, math.nan)
     entry["degree4"], entry["degree4_s"] = degree4(prog, groups + [joint]) if with_degree4 else (math.nan, math.nan)
     local = [best_local(program, starts) for program in (prog, build_chain(spec, redundant=False)[0])]
     entry["nlp"], entry["nlp_s"] = min(c for c, _ in local), sum(t for _, t in local)
-    for key in ("mean_link", "pose_moments", "degree4"):
+    for key in ("mean_link", "pose_moments", "localized", "sectors", "degree4"):
         entry[f"gap_{key}"] = gap(entry["nlp"], entry[key])
     return entry
 
@@ -258,15 +304,18 @@ def _bound(value: float, seconds: float, time_format: str) -> str:
 
 def markdown(entries: list[dict]) -> str:
     lines = [
-        "| faces | turns (rad) | mean link L (s) | pose moments L (s) | degree 4 L (s) | NLP best | gap: mean link | pose moments | degree 4 |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| faces | turns (rad) | mean link L (s) | pose moments L (s) | localized L (s) | sectors L (s) | degree 4 L (s) "
+        "| NLP best | gap: mean link | pose moments | localized | sectors | degree 4 |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for e in entries:
         lines.append(
             f"| {e['faces'][0]} → {e['faces'][1]} | {e['turns_rad'][0]:+.1f}, {e['turns_rad'][1]:+.1f} "
             f"| {e['mean_link']:.4f} ({e['mean_link_s']:.2f}) | {e['pose_moments']:.4f} ({e['pose_moments_s']:.2f}) "
-            f"| {_bound(e['degree4'], e['degree4_s'], '.0f')} | {e['nlp']:.4f} "
-            f"| {percent(e['gap_mean_link'])} | {percent(e['gap_pose_moments'])} | {percent(e['gap_degree4'])} |"
+            f"| {_bound(e['localized'], e['localized_s'], '.2f')} | {_bound(e['sectors'], e['sectors_s'], '.2f')} | {_bound(e['degree4'], e['degree4_s'], '.0f')} | {e['nlp']:.4f} "
+            f"| {percent(e['gap_mean_link'])} | {percent(e['gap_pose_moments'])} | {percent(e['gap_localized'])} "
+            f"| {percent(e['gap_sectors'])} "
+            f"| {percent(e['gap_degree4'])} |"
         )
     return "\n".join(lines) + "\n"
 
@@ -278,13 +327,17 @@ def plot(entries: list[dict], path: Path) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(figsize=(8, 4))
-    width = 0.27
+    width = 0.16
     labels = [f"{e['faces'][0]}→{e['faces'][1]}\n{e['turns_rad'][0]:+.1f}, {e['turns_rad'][1]:+.1f} rad" for e in entries]
-    for k, (key, name) in enumerate((("mean_link", "mean link"), ("pose_moments", "pose moments"), ("degree4", "degree 4"))):
+    series = (
+        ("mean_link", "mean link"), ("pose_moments", "pose moments"), ("localized", "localized contact point"),
+        ("sectors", "heading sectors"), ("degree4", "degree 4"),
+    )
+    for k, (key, name) in enumerate(series):
         values = [100 * e[f"gap_{key}"] for e in entries]
         if not any(math.isfinite(v) for v in values):
             continue
-        ax.bar(np.arange(len(entries)) + (k - 1) * width, values, width, label=name)
+        ax.bar(np.arange(len(entries)) + (k - 2) * width, values, width, label=name)
     ax.set_xticks(np.arange(len(entries)), labels)
     ax.set_ylabel("gap to the best local optimum (%)")
     ax.set_title("two pushes in a row: relaxation strength against the gap")
@@ -298,6 +351,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--degree4", action="store_true", help="also solve the degree-4 relaxation (minutes per chain)")
     parser.add_argument("--starts", type=int, default=100, help="random SNOPT starts per chain")
+    parser.add_argument("--sectors", type=int, default=3, help="arcs of the joint's heading (1: skip that relaxation)")
     parser.add_argument("--chains", type=int, nargs="*", default=None, help=f"chain numbers 1..{len(CHAINS)} (default all)")
     parser.add_argument("--out-dir", type=Path, default=HERE / "results")
     parser.add_argument("--tag", default="moment_study")
@@ -309,11 +363,14 @@ def main(argv: list[str] | None = None) -> int:
     entries = []
     for n, spec in enumerate(chosen, 1):
         log.info("chain %d/%d: faces %d -> %d", n, len(chosen), spec[0][0], spec[1][0])
-        entries.append(run(spec, args.starts, args.degree4))
+        entries.append(run(spec, args.starts, args.degree4, args.sectors))
         e = entries[-1]
-        log.info("  mean link %.4f, pose moments %.4f, degree 4 %.4f, NLP %.4f", e["mean_link"], e["pose_moments"], e["degree4"], e["nlp"])
+        log.info(
+            "  mean link %.4f, pose moments %.4f, localized %.4f, sectors %.4f, degree 4 %.4f, NLP %.4f",
+            e["mean_link"], e["pose_moments"], e["localized"], e["sectors"], e["degree4"], e["nlp"],
+        )
     meta = run_meta(argv, 1, started)
-    meta.update(chains=[list(c) for c in chosen], starts=args.starts)
+    meta.update(chains=[list(c) for c in chosen], starts=args.starts, sectors=args.sectors)
     stem = args.out_dir / args.tag
     stem.parent.mkdir(parents=True, exist_ok=True)
     stem.with_suffix(".json").write_text(json.dumps({"meta": meta, "entries": entries}, indent=1, default=float))

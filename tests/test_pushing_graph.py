@@ -95,3 +95,23 @@ def test_pose_moments_raise_the_bound_and_still_certify_the_plan():
     assert check_plan(plan.document) == []
     assert plan.lower_bound == pytest.approx(bounds[True], rel=1e-4)
     assert plan.lower_bound <= plan.stats["restriction_cost"] + 1e-6 <= plan.cost + 2e-6
+
+
+def test_localized_contact_points_raise_the_bound_and_still_certify_the_plan():
+    """The localizing matrices of the contact point are valid for every path and tighter."""
+    from contactplan.pushing.checker import check_plan
+    from contactplan.pushing.planner import PushingPlanner
+
+    start, bounds = [0.1, -0.1, 2.5], {}
+    for localize in ((), ("contact_point",)):
+        problem = PushingProblem(standard_slider("triangle"), start, [0, 0, 0], config=PushingConfig(max_contacts=2, localize=localize))
+        mg = build_mode_graph(problem)
+        face = next(name for name in mg.modes if name.startswith("face_"))
+        blocks = mg.relaxations[face].num_psd_blocks
+        bounds[localize] = solve_relaxation(mg.graph, SOURCE, TARGET, SolverChoice()).lower_bound
+    assert blocks == 4  # two knot pairs, each block replaced by two localizing blocks
+    assert bounds[("contact_point",)] >= 1.02 * bounds[()]  # 39.01 -> 40.22 when written
+    plan = PushingPlanner().plan(problem)
+    assert check_plan(plan.document) == []
+    assert plan.lower_bound == pytest.approx(bounds[("contact_point",)], rel=1e-4)
+    assert plan.lower_bound <= plan.stats["restriction_cost"] + 1e-6 <= plan.cost + 2e-6

@@ -110,6 +110,13 @@ def test_config_rejects_a_negative_improvement_gap():
         PushingConfig(improvement_gap=-0.1)
 
 
+@pytest.mark.parametrize("localize", [("contact_points",), ("contact_point", "contact_point")])
+def test_config_rejects_unknown_or_repeated_localized_variables(localize):
+    with pytest.raises(InputError, match="localize must name distinct variables among contact_point, normal_force"):
+        PushingConfig(localize=localize)
+    assert PushingConfig(localize=["normal_force"]).localize == ("normal_force",)
+
+
 @pytest.mark.parametrize(
     "start, pusher, message",
     [
@@ -268,7 +275,8 @@ def test_cli_flags_reach_the_planner_config():
     from contactplan.cli import _push_config, build_parser
 
     base = ["push", "--slider", "box", "--start", "0.1,0,0", "--out", "unused"]
-    args = build_parser().parse_args(base + ["--no-pose-moments", "--path-bound", "300"])
+    args = build_parser().parse_args(base + ["--no-pose-moments", "--path-bound", "300", "--localize", "contact_point"])
     cfg = _push_config(args)
-    assert cfg.pose_moments is False and cfg.path_bound_max_paths == 300
-    assert _push_config(build_parser().parse_args(base)).pose_moments is True
+    assert cfg.pose_moments is False and cfg.path_bound_max_paths == 300 and cfg.localize == ("contact_point",)
+    default = _push_config(build_parser().parse_args(base))
+    assert default.pose_moments is True and default.localize == ()

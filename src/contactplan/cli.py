@@ -44,6 +44,8 @@ def _join_negative_values(argv: list[str]) -> list[str]:
 
 
 def _add_push(sub) -> None:
+    from contactplan.pushing.config import LOCALIZABLE
+
     p = sub.add_parser("push", help="plan a planar push (GCS over contact modes)")
     what = p.add_mutually_exclusive_group(required=True)
     what.add_argument("--slider", help="shipped slider: box, sugar_box, triangle, convex_4, convex_5, tee")
@@ -73,6 +75,11 @@ def _add_push(sub) -> None:
         "--no-pose-moments", action="store_true",
         help="link consecutive modes by the mean slider pose only, not its second moments (looser, faster)",
     )
+    p.add_argument(
+        "--localize", nargs="+", choices=LOCALIZABLE, default=None, metavar="VARIABLE",
+        help="tighten the face modes' SDP with the localizing matrices of these bounded variables "
+        "(contact_point, normal_force; tighter bounds, 2.5–7x the relaxation time; default none)",
+    )
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the animation")
     p.add_argument("--workers", type=int, default=1, help="batch: parallel worker processes")
 
@@ -97,6 +104,8 @@ def _push_config(args):
         kwargs["relaxation"] = RelaxationOptions(sparsity="dense")
     if args.no_pose_moments:
         kwargs["pose_moments"] = False
+    if args.localize:
+        kwargs["localize"] = tuple(args.localize)
     return PushingConfig(**kwargs)
 
 

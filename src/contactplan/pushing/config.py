@@ -65,6 +65,10 @@ class CostConfig:
                 raise InputError(f"CostConfig.{name} must be a non-negative finite number; got {value!r}.")
 
 
+LOCALIZABLE = ("contact_point", "normal_force")
+"""Names of the face-mode variables ``PushingConfig.localize`` accepts."""
+
+
 @dataclass(frozen=True)
 class PushingConfig:
     """Everything the pushing planner needs besides the slider and the poses.
@@ -113,6 +117,18 @@ class PushingConfig:
             slider (up to +15 %), mean gap box 22.9 → 19.2 %, T 19.2 → 14.9 %, relaxation
             ×1.25–1.32, end-to-end ×0.97–1.26. Without the position moments
             (p_x², p_x p_y, p_y²) most of the gain is lost (box 2: +2 % instead of +9 %).
+        localize: bounded variables of the face modes whose *localizing matrices* tighten
+            the relaxation (:mod:`contactplan.relax.localizing`): ``"contact_point"`` (the
+            contact point a on the face, which enters every torque), ``"normal_force"``
+            (each λ_n). For a ∈ [lo, hi] the moment block X of each knot pair is replaced
+            by E[(a − lo) m mᵀ] ⪰ 0 and E[(hi − a) m mᵀ] ⪰ 0 (moments of degree 3), with
+            the equalities multiplied by a. One push of the box with both end poses fixed:
+            bound 5.10 → 6.18, the NLP's optimum 6.19; two pushes in a row
+            (benchmarks/moment_study.py): gap 19.4 → 8.2 %. On the public box instances the
+            GCS bound rises 2–7 % (the path's restriction becomes nearly exact on some, e.g.
+            box 0: 12.47 → 13.62 against the plan's 13.70) at 2.5–3 times the relaxation
+            time; ``"normal_force"`` as well: 5–7 % at 6–7 times. Off by default (the box's
+            time target); see benchmarks/RESULTS.md.
         solver: conic solver for the GCS relaxation and restrictions.
         num_paths: candidate paths drawn from the relaxed flows and rounded.
         nlp_solver: ``"snopt"`` (default) or ``"ipopt"`` for the final local polish.
@@ -161,6 +177,7 @@ class PushingConfig:
     integration: str = "euler"
     relaxation: RelaxationOptions = field(default_factory=RelaxationOptions)
     pose_moments: bool = True
+    localize: tuple[str, ...] = ()
     solver: SolverChoice = field(default_factory=SolverChoice)
     num_paths: int = 5
     nlp_solver: str = "snopt"
@@ -184,6 +201,13 @@ class PushingConfig:
             raise InputError(
                 f"PushingConfig.graph_layout must be one of tree, layered, exits, regions; got {self.graph_layout!r}."
             )
+        localize = tuple(self.localize)
+        unknown = [k for k in localize if k not in LOCALIZABLE]
+        if unknown or len(set(localize)) != len(localize):
+            raise InputError(
+                f"PushingConfig.localize must name distinct variables among {', '.join(LOCALIZABLE)}; got {self.localize!r}."
+            )
+        object.__setattr__(self, "localize", localize)
         if not isinstance(self.num_paths, int) or self.num_paths < 1:
             raise InputError(f"PushingConfig.num_paths must be an integer ≥ 1; got {self.num_paths!r}.")
         _positive(

@@ -47,6 +47,7 @@ from contactplan.gcs.graph import ConvexGraph, VertexProgram
 from contactplan.pushing.modes import FaceContactMode, NonCollisionMode, pose_moments
 from contactplan.pushing.problem import PushingProblem
 from contactplan.pushing.regions import Region, collision_free_regions, contact_range, region_adjacency
+from contactplan.relax.localizing import localize_bounded
 from contactplan.relax.relaxation import relax
 
 log = logging.getLogger(__name__)
@@ -183,7 +184,11 @@ class _Builder:
             mode = replace(base, first_pose=first_pose, last_pose=last_pose)
             prog = MathematicalProgram()
             variables = mode.add_to(prog, redundant=True)
-            self._relaxed[key] = (mode, variables, relax(prog, mode.groups(variables), self.cfg.relaxation))
+            relaxation = relax(prog, mode.groups(variables), self.cfg.relaxation)
+            for kind in self.cfg.localize:
+                for variable, bounds in mode.localizable(variables)[kind]:
+                    localize_bounded(relaxation, variable, *bounds)
+            self._relaxed[key] = (mode, variables, relaxation)
         mode, variables, relaxation = self._relaxed[key]
         mode = replace(mode, name=name)
         ports = mode.ports(variables)

@@ -277,6 +277,16 @@ class FaceContactMode:
         w = self.costs
         return w.w_vertex * total / len(self.vertices) + w.w_force * (lam[k, 0] ** 2 + lam[k, 1] ** 2)
 
+    def localizable(self, v: FaceVariables) -> dict[str, list[tuple[object, tuple[float, float]]]]:
+        """Bounded variables whose localizing matrices may tighten the relaxation
+        (:func:`contactplan.relax.localizing.localize_bounded`), with their bounds:
+        ``"contact_point"`` -- a in the contact range; ``"normal_force"`` -- each λ_n,k in
+        [0, max_force]."""
+        return {
+            "contact_point": [(v.a, tuple(self.contact_range))],
+            "normal_force": [(v.lam[k, 0], (0.0, self.max_force)) for k in range(self.num_knots - 1)],
+        }
+
     def groups(self, v: FaceVariables) -> list[list]:
         """Band sparsity: the variables of each consecutive knot pair, plus a."""
         return [

@@ -84,7 +84,8 @@ class Relaxation:
 
     @property
     def num_psd_blocks(self) -> int:
-        return len(self.moment_blocks)
+        """PSD constraints of the relaxed program (two per localized moment block)."""
+        return len(self.program.positive_semidefinite_constraints())
 
     @property
     def num_variables(self) -> int:
