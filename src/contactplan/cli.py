@@ -78,7 +78,7 @@ def _add_push(sub) -> None:
     p.add_argument(
         "--localize", nargs="+", choices=LOCALIZABLE, default=None, metavar="VARIABLE",
         help="tighten the face modes' SDP with the localizing matrices of these bounded variables "
-        "(contact_point, normal_force; tighter bounds, 2.5–7x the relaxation time; default none)",
+        "(contact_point, normal_force; tighter bounds, 3-7x the relaxation time; default none)",
     )
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the animation")
     p.add_argument("--workers", type=int, default=1, help="batch: parallel worker processes")

@@ -124,11 +124,12 @@ class PushingConfig:
             by E[(a − lo) m mᵀ] ⪰ 0 and E[(hi − a) m mᵀ] ⪰ 0 (moments of degree 3), with
             the equalities multiplied by a. One push of the box with both end poses fixed:
             bound 5.10 → 6.18, the NLP's optimum 6.19; two pushes in a row
-            (benchmarks/moment_study.py): gap 19.4 → 8.2 %. On the public box instances the
-            GCS bound rises 2–7 % (the path's restriction becomes nearly exact on some, e.g.
-            box 0: 12.47 → 13.62 against the plan's 13.70) at 2.5–3 times the relaxation
-            time; ``"normal_force"`` as well: 5–7 % at 6–7 times. Off by default (the box's
-            time target); see benchmarks/RESULTS.md.
+            (benchmarks/moment_study.py): gap 19.4 → 8.9 %. Paired on 100 public instances
+            (benchmarks/results/compare_localize.*): bound +1.8–3.3 % in median per slider
+            (up to 13 %), relaxation ×3, end-to-end ×2.1–2.8, mean gap box 18.9 → 15.9 %,
+            sugar box 12.9 → 9.9 %, T 14.9 → 11.6 %. ``"normal_force"`` as well: box 0 and
+            1 +6.9 / +4.9 % (contact point alone +6.6 / +3.4 %) at 6.5 times. Off by
+            default (the box's 5 s budget).
         solver: conic solver for the GCS relaxation and restrictions.
         num_paths: candidate paths drawn from the relaxed flows and rounded.
         nlp_solver: ``"snopt"`` (default) or ``"ipopt"`` for the final local polish.
