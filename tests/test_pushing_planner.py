@@ -68,7 +68,8 @@ def test_dense_relaxation_bounds_at_least_as_high():
         problem = PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=cfg)
         mg = build_mode_graph(problem)
         bounds[sparsity] = solve_relaxation(mg.graph, SOURCE, TARGET, SolverChoice()).lower_bound
-    assert bounds["band"] <= bounds["dense"] + 1e-5
+    # Equal here to the solver's relative tolerance (1e-6 each; 15.677481 against 15.677459 once).
+    assert bounds["band"] <= bounds["dense"] * (1 + 1e-5)
 
 
 def test_tee_plans_and_passes_the_checker():

@@ -59,7 +59,7 @@ def localize_bounded(relaxation, a, lower: float, upper: float) -> int:
         _remove_psd(prog, X)
         prog.AddPositiveSemidefiniteConstraint(L_lo)
         prog.AddPositiveSemidefiniteConstraint(L_hi)
-        W = L_lo + lower * X
+        W = np.array([[L_lo[i, j] + float(lower) * X[i, j] for j in range(n + 1)] for i in range(n + 1)])
         rows = []
         for i in range(n + 1):
             for j in range(i, n + 1):
