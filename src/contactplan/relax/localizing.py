@@ -101,8 +101,9 @@ def _equalities(original) -> list[tuple[list[int], np.ndarray, np.ndarray, float
 def _multiply_equalities(prog, equalities, ids: list[int], X: np.ndarray, W: np.ndarray, a_id: int) -> None:
     """Multiply the block's equalities h into the degree-3 moments.
 
-    E[a h] = 0 for every h; E[y_j h] = 0 when every quadratic term of h contains a (then
-    y_j h has only moments of X and W); E[a y_j h] = 0 for linear h. With m = [y; 1],
+    E[a h] = 0 for every h; E[y_j h] = 0 when h is quadratic and each of its quadratic terms
+    contains a (then y_j h has only moments of X and W; for linear h the relaxation already
+    has these products); E[a y_j h] = 0 for linear h. With m = [y; 1],
     X = E[m mᵀ] and W = E[a m mᵀ]: a x_i x_j → W[i, j], a x_i → W[i, n], a → W[n, n].
     """
     n = len(ids)
@@ -117,7 +118,7 @@ def _multiply_equalities(prog, equalities, ids: list[int], X: np.ndarray, W: np.
         # E[a h]
         expr = -rhs * W[n, n] + sum(q * W[i, j] for i, j, q in quadratic) + sum(v * W[i, n] for i, v in linear)
         prog.AddLinearEqualityConstraint(expr, 0.0)
-        if all(ia in (i, j) for i, j, _ in quadratic):
+        if quadratic and all(ia in (i, j) for i, j, _ in quadratic):
             for j in range(n):
                 # E[y_j h]: y_j a x → W[j, x]; y_j x_i → X[j, i]; y_j → X[j, n].
                 terms = -rhs * X[j, n] + sum(v * X[j, i] for i, v in linear)
