@@ -101,9 +101,9 @@ def _equalities(original) -> list[tuple[list[int], np.ndarray, np.ndarray, float
 def _multiply_equalities(prog, equalities, ids: list[int], X: np.ndarray, W: np.ndarray, a_id: int) -> None:
     """Multiply the block's equalities h into the degree-3 moments.
 
-    E[a h] = 0 for every h; E[y_j h] = 0 when h is quadratic and each of its quadratic terms
-    contains a (then y_j h has only moments of X and W; for linear h the relaxation already
-    has these products); E[a y_j h] = 0 for linear h. With m = [y; 1],
+    For quadratic h: E[a h] = 0, and E[y_j h] = 0 when each of its quadratic terms contains a
+    (then y_j h has only moments of X and W). For linear h: E[a y_j h] = 0 (the relaxation
+    already has E[y_j h] = 0, a being one of the y_j). With m = [y; 1],
     X = E[m mᵀ] and W = E[a m mᵀ]: a x_i x_j → W[i, j], a x_i → W[i, n], a → W[n, n].
     """
     n = len(ids)
@@ -115,10 +115,15 @@ def _multiply_equalities(prog, equalities, ids: list[int], X: np.ndarray, W: np.
         idx = [position[v] for v in var_ids]
         quadratic = [(idx[r], idx[c], 0.5 * Q[r, c]) for r, c in zip(*np.nonzero(Q))]
         linear = [(i, b[r]) for r, i in enumerate(idx) if b[r] != 0]
+        if not quadratic:
+            for j in range(n):
+                # E[a y_j h]
+                prog.AddLinearEqualityConstraint(-rhs * W[j, n] + sum(v * W[j, i] for i, v in linear), 0.0)
+            continue
         # E[a h]
         expr = -rhs * W[n, n] + sum(q * W[i, j] for i, j, q in quadratic) + sum(v * W[i, n] for i, v in linear)
         prog.AddLinearEqualityConstraint(expr, 0.0)
-        if quadratic and all(ia in (i, j) for i, j, _ in quadratic):
+        if all(ia in (i, j) for i, j, _ in quadratic):
             for j in range(n):
                 # E[y_j h]: y_j a x → W[j, x]; y_j x_i → X[j, i]; y_j → X[j, n].
                 terms = -rhs * X[j, n] + sum(v * X[j, i] for i, v in linear)
@@ -126,10 +131,6 @@ def _multiply_equalities(prog, equalities, ids: list[int], X: np.ndarray, W: np.
                     other = c if r == ia else r
                     terms = terms + q * W[j, other]
                 prog.AddLinearEqualityConstraint(terms, 0.0)
-        if not quadratic:
-            for j in range(n):
-                # E[a y_j h]
-                prog.AddLinearEqualityConstraint(-rhs * W[j, n] + sum(v * W[j, i] for i, v in linear), 0.0)
 
 
 def _remove_psd(prog, X: np.ndarray) -> None:
