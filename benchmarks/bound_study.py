@@ -18,6 +18,7 @@ Writes ``benchmarks/results/bound_study.{json,csv,md,png}``.
 Usage::
 
     python benchmarks/bound_study.py [--sliders box sugar_box triangle convex_4] [--limit 10] [--workers 2]
+        [--config-json '{"localize": ["contact_point"]}']
 """
 
 from __future__ import annotations
@@ -144,11 +145,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--tag", default="bound_study")
     parser.add_argument("--max-paths", type=int, default=MAX_PATHS, help="path_bound_max_paths of the planner")
+    parser.add_argument("--config-json", default="{}", help="further PushingConfig overrides as JSON")
     args = parser.parse_args(argv if argv is not None else sys.argv[1:])
     setup_run()
     from contactplan.pushing.batch import run_batch
 
-    overrides = {"path_bound_max_paths": args.max_paths}
+    overrides = {**json.loads(args.config_json), "path_bound_max_paths": args.max_paths}
     started = time.time()
     entries = run_batch(args.instances, None, planner_config(overrides), args.workers, False, args.sliders, args.limit)
     rows = summarize(entries)
@@ -168,7 +170,7 @@ def main(argv: list[str] | None = None) -> int:
     table = markdown(rows)
     stem.with_suffix(".md").write_text(
         f"Run {meta['date']}, {meta['machine']}, Python {meta['python']}, drake {meta['drake']}, "
-        f"{args.workers} worker(s), path_bound_max_paths {args.max_paths}, wall time {meta['wall_time_s']:.0f} s\n\n" + table
+        f"{args.workers} worker(s), overrides {overrides}, wall time {meta['wall_time_s']:.0f} s\n\n" + table
     )
     plot(entries, stem.with_suffix(".png"))
     log.info("results in %s.{json,csv,md,png}", stem)

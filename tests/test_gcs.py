@@ -68,6 +68,39 @@ def test_programs_on_outgoing_edges_keep_the_optimum():
     assert restrict(g, ("s", "A", "t"), SolverChoice()).cost == pytest.approx(10.0, abs=1e-5)
 
 
+@pytest.mark.parametrize("on_out_edges", [False, True])
+def test_vertices_sharing_one_program_get_their_own_variables(on_out_edges):
+    # B1 and B2 place the same program object: the graph parses it once, but each vertex
+    # moves on its own (0 -> 1.5 -> 3), as with two separate programs.
+    g = ConvexGraph()
+    g.add_point("s", [0.0])
+    g.add_point("t", [3.0])
+    shared = segment(1.5)
+    g.add_vertex("A", segment(1.0), on_out_edges=on_out_edges)
+    for name in ("B1", "B2"):
+        g.add_vertex(name, shared, on_out_edges=on_out_edges)
+    for u, v in (("s", "A"), ("A", "t"), ("s", "B1"), ("B1", "B2"), ("B2", "t")):
+        g.add_edge(u, v, port_u="state" if u == "s" else "last", port_v="state" if v == "t" else "first")
+    assert solve_relaxation(g, "s", "t", SolverChoice(), preprocessing=False).lower_bound == pytest.approx(7.5, abs=1e-4)
+    best = restrict(g, ("s", "B1", "B2", "t"), SolverChoice())
+    assert best.cost == pytest.approx(7.5, abs=1e-5)
+    assert best.values["B1"] == pytest.approx([0.0, 1.5], abs=1e-4)
+    assert best.values["B2"] == pytest.approx([1.5, 3.0], abs=1e-4)
+
+
+def test_ports_with_different_fixed_parts_are_rejected():
+    from contactplan.errors import InputError
+
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(1, "x")
+    prog.AddBoundingBoxConstraint(-1, 1, x)
+    g = ConvexGraph()
+    g.add_vertex("A", VertexProgram(prog, {"last": np.array([x[0], 1.0])}))
+    g.add_vertex("B", VertexProgram(prog, {"first": np.array([x[0], 2.0])}))
+    with pytest.raises(InputError, match="fixed parts"):
+        g.add_edge("A", "B")
+
+
 def test_forbidden_vertex_moves_the_flow_until_allowed_again():
     g = two_routes()
     g.forbid_entering("B2")

@@ -88,7 +88,7 @@ def test_pose_moments_raise_the_bound_and_still_certify_the_plan():
         problem = PushingProblem(standard_slider("triangle"), start, [0, 0, 0], config=PushingConfig(max_contacts=2, pose_moments=moments))
         mg = build_mode_graph(problem)
         face = next(name for name in mg.modes if name.startswith("face_"))
-        assert {len(p) for p in mg.graph._ports[face].values()} == {16 if moments else 6}
+        assert {M.shape[0] for M, _ in mg.graph._ports[face].values()} == {16 if moments else 6}
         bounds[moments] = solve_relaxation(mg.graph, SOURCE, TARGET, SolverChoice()).lower_bound
     assert bounds[True] >= 1.02 * bounds[False]  # 37.23 -> 39.01 when written
     plan = PushingPlanner().plan(problem)

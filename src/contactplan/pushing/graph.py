@@ -147,7 +147,8 @@ class _Builder:
                 value = np.concatenate([value, pose_moments(value[:4], None).astype(float)])
             self.mg.graph.add_point(name, value)
         self.faces = [m for m in face_modes(problem) if m.face in self.region_of_face]
-        self._relaxed: dict[tuple[int, bool, bool], tuple] = {}
+        self._relaxed: dict[tuple[int, bool, bool], tuple[FaceContactMode, object, VertexProgram]] = {}
+        self._free: dict[tuple[int, str | None], tuple[NonCollisionMode, VertexProgram]] = {}
         self.start_equals_goal = bool(np.allclose(src[:4], tgt[:4], atol=1e-9))
         self.start_regions = [k for k, r in enumerate(self.regions) if r.contains(src[4:])]
         self.goal_regions = [k for k, r in enumerate(self.regions) if r.contains(tgt[4:])]
@@ -172,8 +173,8 @@ class _Builder:
     def add_face(self, base: FaceContactMode, name: str, first: bool, last: bool) -> FaceContactMode:
         """A vertex ``name`` for the contact mode ``base``, its QCQP relaxed once per variant.
 
-        Vertices of the same face and the same fixed knots share one relaxed program;
-        the graph gives each vertex its own copy of the variables.
+        Vertices of the same face and the same fixed knots share one relaxed program (one
+        ``VertexProgram``); the graph gives each vertex its own copy of the variables.
         """
         from pydrake.solvers import MathematicalProgram
 
@@ -188,31 +189,38 @@ class _Builder:
             for kind in self.cfg.localize:
                 for variable, bounds in mode.localizable(variables)[kind]:
                     localize_bounded(relaxation, variable, *bounds)
-            self._relaxed[key] = (mode, variables, relaxation)
-        mode, variables, relaxation = self._relaxed[key]
+            ports = mode.ports(variables)
+            if self.cfg.pose_moments:
+                ports = _with_moments(ports, mode.moment_ports(variables, relaxation))
+            self._relaxed[key] = (mode, relaxation, VertexProgram(relaxation.program, ports, variables))
+        mode, relaxation, vp = self._relaxed[key]
         mode = replace(mode, name=name)
-        ports = mode.ports(variables)
-        if self.cfg.pose_moments:
-            ports = _with_moments(ports, mode.moment_ports(variables, relaxation))
-        vp = VertexProgram(relaxation.program, ports, variables)
         self.mg.graph.add_vertex(name, vp, on_out_edges=self.cfg.graph_layout == "tree")
         self.mg.modes[name] = mode
         self.mg.relaxations[name] = relaxation
         return mode
 
     def add_free(self, name: str, region: int, pose: str | None = None) -> str:
-        """A non-collision vertex in ``region``; ``pose`` = "start"/"goal" fixes the slider."""
+        """A non-collision vertex in ``region``; ``pose`` = "start"/"goal" fixes the slider.
+
+        Vertices of the same region and pose share one program (as face vertices share
+        their relaxation); the graph gives each its own copy of the variables.
+        """
         from pydrake.solvers import MathematicalProgram
 
-        fixed = None if pose is None else tuple(self.ports[pose][:4])
-        mode = NonCollisionMode(name, self.regions[region], self.cfg.free_steps, self.half_ws, self.cfg.costs, fixed)
-        prog = MathematicalProgram()
-        variables = mode.add_to(prog, moments=self.cfg.pose_moments)
-        ports = mode.ports(variables)
-        if self.cfg.pose_moments:
-            ports = _with_moments(ports, mode.moment_ports(variables))
-        self.mg.graph.add_vertex(name, VertexProgram(prog, ports, variables))
-        self.mg.modes[name] = mode
+        key = (region, pose)
+        if key not in self._free:
+            fixed = None if pose is None else tuple(self.ports[pose][:4])
+            mode = NonCollisionMode(name, self.regions[region], self.cfg.free_steps, self.half_ws, self.cfg.costs, fixed)
+            prog = MathematicalProgram()
+            variables = mode.add_to(prog, moments=self.cfg.pose_moments)
+            ports = mode.ports(variables)
+            if self.cfg.pose_moments:
+                ports = _with_moments(ports, mode.moment_ports(variables))
+            self._free[key] = (mode, VertexProgram(prog, ports, variables))
+        mode, vp = self._free[key]
+        self.mg.graph.add_vertex(name, vp)
+        self.mg.modes[name] = replace(mode, name=name)
         return name
 
     def region_copy(self, tag: str, pose: str | None = None) -> list[str]:
