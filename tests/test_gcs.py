@@ -58,6 +58,21 @@ def test_unreachable_target_is_reported():
         solve_relaxation(g, "s", "t", SolverChoice())
 
 
+def test_relaxations_of_several_graphs_in_threads_mark_the_infeasible_ones():
+    from contactplan.gcs import solve_relaxations
+
+    unreachable = ConvexGraph()
+    unreachable.add_point("s", [0.0])
+    unreachable.add_point("t", [30.0])  # outside every vertex set
+    unreachable.add_vertex("A", segment(1.0))
+    unreachable.add_edge("s", "A", port_u="state")
+    unreachable.add_edge("A", "t", port_v="state")
+    solutions = solve_relaxations([two_routes(), unreachable, two_routes(on_out_edges=True)], "s", "t", SolverChoice(), threads=2, preprocessing=False)
+    assert solutions[1] is None
+    assert solutions[0].lower_bound <= 7.5 + 1e-5
+    assert solutions[2].lower_bound == pytest.approx(7.5, abs=1e-4)
+
+
 def test_programs_on_outgoing_edges_keep_the_optimum():
     # Same graph, every vertex program imposed on its outgoing edge only: the paths
     # cost the same and the relaxation still bounds them from below.

@@ -7,7 +7,7 @@ import pytest
 from contactplan.gcs.shortest_path import restrict, sample_paths, solve_relaxation
 from contactplan.pushing.config import PushingConfig
 from contactplan.pushing.geometry import standard_slider
-from contactplan.pushing.graph import SOURCE, TARGET, build_mode_graph, contact_budget, face_histories
+from contactplan.pushing.graph import SOURCE, TARGET, build_mode_graph, build_with_branches, contact_budget, face_histories
 from contactplan.pushing.problem import PushingProblem
 from contactplan.relax import SolverChoice
 
@@ -93,7 +93,7 @@ def test_pose_moments_raise_the_bound_and_still_certify_the_plan():
     assert bounds[True] >= 1.02 * bounds[False]  # 37.23 -> 39.01 when written
     plan = PushingPlanner().plan(problem)
     assert check_plan(plan.document) == []
-    assert plan.lower_bound == pytest.approx(bounds[True], rel=1e-4)
+    assert plan.lower_bound >= bounds[True] * (1 - 1e-5)  # the planner's branches bound at least as high
     assert plan.lower_bound <= plan.stats["restriction_cost"] + 1e-6 <= plan.cost + 2e-6
 
 
@@ -113,5 +113,28 @@ def test_localized_contact_points_raise_the_bound_and_still_certify_the_plan():
     assert bounds[("contact_point",)] >= 1.02 * bounds[()]  # 39.01 -> 40.22 when written
     plan = PushingPlanner().plan(problem)
     assert check_plan(plan.document) == []
-    assert plan.lower_bound == pytest.approx(bounds[("contact_point",)], rel=1e-4)
+    assert plan.lower_bound >= bounds[("contact_point",)] * (1 - 1e-5)  # the planner's branches bound at least as high
     assert plan.lower_bound <= plan.stats["restriction_cost"] + 1e-6 <= plan.cost + 2e-6
+
+
+def test_branches_split_the_paths_of_the_tree_by_first_contact_and_bound_them():
+    from contactplan.errors import InputError
+    from contactplan.gcs import all_paths, solve_relaxations
+
+    problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(max_contacts=2))
+    tree, branches = build_with_branches(problem, 2)
+    paths = set(all_paths(tree.graph, SOURCE, TARGET))
+    split = [set(all_paths(b.graph, SOURCE, TARGET)) for b in branches]
+    assert len(branches) == 3 + 6 and sum(map(len, split)) == len(paths) and set().union(*split) == paths
+    for branch, branch_paths in zip(branches, split):
+        prefix, exact = branch.branch
+        for p in branch_paths:
+            faces = tuple(int(n.split("_")[1]) for n in p if n.startswith("face_"))
+            assert faces == prefix if exact else faces[: len(prefix)] == prefix
+    whole = solve_relaxation(tree.graph, SOURCE, TARGET, SolverChoice(), preprocessing=False).lower_bound
+    solutions = solve_relaxations([b.graph for b in branches], SOURCE, TARGET, SolverChoice(), preprocessing=False)
+    least = min(s.lower_bound for s in solutions if s is not None)  # None: no path of that branch reaches the goal
+    best = min(restrict(tree.graph, p, SolverChoice()).cost for p in paths)
+    assert whole * (1 - 1e-5) <= least <= best * (1 + 1e-5)
+    with pytest.raises(InputError, match="branches need the 'tree' layout"):
+        build_with_branches(PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(graph_layout="layered")), 1)

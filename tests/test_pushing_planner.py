@@ -80,13 +80,14 @@ def test_tee_plans_and_passes_the_checker():
 
 
 def test_improvement_round_finds_a_cheaper_plan_under_the_same_bound():
-    # Public instance 75 (convex_4, 4.9 cm from the goal, turned 25°): the first sampled
-    # paths round at 88 % above the bound; without their last contacts the relaxation
-    # moves to a contact sequence that rounds 19 % cheaper.
+    # Public instance 75 (convex_4, 4.9 cm from the goal, turned 25°), the tree relaxed as
+    # one graph: the first sampled paths round at 88 % above the bound; without their last
+    # contacts the relaxation moves to a contact sequence that rounds 19 % cheaper. (Its
+    # branches find that plan in the first round.)
     start = [0.046302, -0.015352, 0.442645]
     plans = {
         rounds: PushingPlanner().plan(
-            PushingProblem(standard_slider("convex_4"), start, [0, 0, 0], config=PushingConfig(improvement_rounds=rounds))
+            PushingProblem(standard_slider("convex_4"), start, [0, 0, 0], config=PushingConfig(improvement_rounds=rounds, branch_depth=0))
         )
         for rounds in (0, 1)
     }
@@ -104,6 +105,13 @@ def test_trapezoidal_integration_plans_pass_the_checker():
     assert plan.lower_bound <= plan.cost
     with pytest.raises(InputError, match="integration must be 'euler' or 'trapezoidal'"):
         PushingConfig(integration="rk4")
+
+
+def test_config_rejects_no_relaxation_thread_and_a_negative_branch_depth():
+    with pytest.raises(InputError, match="relaxation_threads must be an integer ≥ 1"):
+        PushingConfig(relaxation_threads=0)
+    with pytest.raises(InputError, match="branch_depth must be an integer ≥ 0"):
+        PushingConfig(branch_depth=-1)
 
 
 def test_config_rejects_a_negative_improvement_gap():
@@ -203,6 +211,30 @@ def test_solver_failure_is_reported_not_raised(monkeypatch):
     assert entry["plan"] is None
 
 
+def test_branch_relaxation_bounds_the_plan_and_falls_back_to_the_whole_graph(monkeypatch):
+    import contactplan.pushing.planner as planner
+
+    problem = PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=PushingConfig(max_contacts=2))
+    plan = PushingPlanner().plan(problem)
+    branch_bounds = plan.stats["branch_bounds"]
+    # Depth 2 on 3 faces and 2 contacts: "f" (one contact) and "f-g..." (two).
+    assert len(branch_bounds) == 3 + 6 and plan.lower_bound == pytest.approx(min(branch_bounds.values()), rel=1e-12)
+    faces = [m.split("_")[1] for m in plan.modes if m.startswith("face_")]
+    label = faces[0] if len(faces) == 1 else f"{faces[0]}-{faces[1]}..."
+    assert branch_bounds[label] <= plan.cost
+    assert check_plan(plan.document) == []
+    whole = PushingPlanner().plan(PushingProblem(problem.slider, problem.start, problem.goal, config=PushingConfig(max_contacts=2, branch_depth=0)))
+    assert whole.stats["branch_bounds"] == {}
+    assert whole.lower_bound * (1 - 1e-5) <= plan.lower_bound <= plan.cost
+
+    def failing(*args, **kwargs):
+        raise SolverError("clarabel failed on the GCS relaxation with status NumericalError", "clarabel", "NumericalError")
+
+    monkeypatch.setattr(planner, "solve_relaxations", failing)
+    fallback = PushingPlanner().plan(problem)
+    assert fallback.stats["branch_bounds"] == {} and fallback.lower_bound == pytest.approx(whole.lower_bound, rel=1e-6)
+
+
 def test_parallel_rounding_gives_the_serial_plan():
     from contactplan.pushing.config import PushingConfig
 
@@ -247,7 +279,10 @@ def test_path_bound_tightens_the_relaxation_bound_and_is_certified_by_a_restrict
     plan = PushingPlanner().plan(problem)
     bounds = plan.stats["bounds"]
     assert bounds["failed"] == 0 and bounds["path_count"] <= 500
-    assert bounds["relaxation"] - 1e-6 <= bounds["paths"] == plan.lower_bound <= plan.stats["restriction_cost"] + 1e-6
+    # Equal up to the solvers' relative tolerance where the branch relaxation is exact.
+    assert bounds["relaxation"] <= bounds["paths"] * (1 + 1e-5) + 1e-6
+    assert plan.lower_bound == max(bounds["relaxation"], bounds["paths"])
+    assert plan.lower_bound <= plan.stats["restriction_cost"] * (1 + 1e-5) + 1e-6
     assert plan.gap == pytest.approx((plan.cost - plan.lower_bound) / plan.lower_bound)
     assert check_plan(plan.document) == []
     # The bound is the restriction of a real path of the graph, solved again from scratch.
@@ -276,8 +311,9 @@ def test_cli_flags_reach_the_planner_config():
     from contactplan.cli import _push_config, build_parser
 
     base = ["push", "--slider", "box", "--start", "0.1,0,0", "--out", "unused"]
-    args = build_parser().parse_args(base + ["--no-pose-moments", "--path-bound", "300", "--localize", "contact_point"])
+    args = build_parser().parse_args(base + ["--no-pose-moments", "--path-bound", "300", "--localize", "contact_point", "--branch-depth", "1"])
     cfg = _push_config(args)
     assert cfg.pose_moments is False and cfg.path_bound_max_paths == 300 and cfg.localize == ("contact_point",)
+    assert cfg.branch_depth == 1
     default = _push_config(build_parser().parse_args(base))
-    assert default.pose_moments is True and default.localize == ()
+    assert default.pose_moments is True and default.localize == () and default.branch_depth == 2

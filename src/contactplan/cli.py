@@ -80,6 +80,10 @@ def _add_push(sub) -> None:
         help="tighten the face modes' SDP with the localizing matrices of these bounded variables "
         "(contact_point, normal_force; tighter bounds, 3-7x the relaxation time; default none)",
     )
+    p.add_argument(
+        "--branch-depth", type=int, default=None, metavar="N",
+        help="relax the tree as one graph per sequence of its first N contacts (default 2; 0: the whole tree at once, slower and looser)",
+    )
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the animation")
     p.add_argument("--workers", type=int, default=1, help="batch: parallel worker processes")
 
@@ -106,6 +110,8 @@ def _push_config(args):
         kwargs["pose_moments"] = False
     if args.localize:
         kwargs["localize"] = tuple(args.localize)
+    if args.branch_depth is not None:
+        kwargs["branch_depth"] = args.branch_depth
     return PushingConfig(**kwargs)
 
 

@@ -19,6 +19,7 @@ from contactplan.gcs.shortest_path import (
     path_bound,
     restrict,
     solve_relaxation,
+    solve_relaxations,
 )
 
 __all__ = [
@@ -32,4 +33,5 @@ __all__ = [
     "path_bound",
     "restrict",
     "solve_relaxation",
+    "solve_relaxations",
 ]

@@ -160,6 +160,28 @@ def solve_relaxation(
     return RelaxedSolution(float(result.get_optimal_cost()), flows, result, elapsed, status)
 
 
+def solve_relaxations(
+    graphs: list[ConvexGraph], source: str, target: str, choice: SolverChoice, threads: int = 2, preprocessing: bool = True
+) -> list[RelaxedSolution | None]:
+    """:func:`solve_relaxation` of each graph, ``threads`` at a time (Drake releases the
+    GIL while the solver runs, so threads solve in parallel); None where the relaxation
+    is infeasible.
+
+    Raises:
+        SolverError: the solver failed numerically on one of the graphs.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    def solve(graph: ConvexGraph) -> RelaxedSolution | None:
+        try:
+            return solve_relaxation(graph, source, target, choice, preprocessing)
+        except InfeasibleProblemError:
+            return None
+
+    with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:
+        return list(pool.map(solve, graphs))
+
+
 def sample_paths(
     graph: ConvexGraph, source: str, target: str, relaxed: RelaxedSolution, max_paths: int, seed: int = 0
 ) -> list[tuple[str, ...]]:

@@ -130,6 +130,14 @@ class PushingConfig:
             sugar box 12.9 → 9.9 %, T 14.9 → 11.6 %. ``"normal_force"`` as well: box 0 and
             1 +6.9 / +4.9 % (contact point alone +6.6 / +3.4 %) at 6.5 times. Off by
             default (the box's 5 s budget).
+        branch_depth: (``"tree"`` only) N ≥ 1: relax the tree as one graph per sequence of
+            its first N contacts (:func:`~contactplan.pushing.graph.build_with_branches`);
+            the lower bound is the least of the branches' bounds, at least the whole
+            tree's, and rounding draws paths from the branches in the order of their
+            bounds. No flow can split between the contact sequences of two branches, which
+            raises the bound (box 0–3, N = 2: +1.1–4.8 %); the branches are small, solve
+            faster than the tree and in parallel. 0: relax the tree as one graph.
+        relaxation_threads: branches solved at the same time.
         solver: conic solver for the GCS relaxation and restrictions.
         num_paths: candidate paths drawn from the relaxed flows and rounded.
         nlp_solver: ``"snopt"`` (default) or ``"ipopt"`` for the final local polish.
@@ -179,6 +187,8 @@ class PushingConfig:
     relaxation: RelaxationOptions = field(default_factory=RelaxationOptions)
     pose_moments: bool = True
     localize: tuple[str, ...] = ()
+    branch_depth: int = 2
+    relaxation_threads: int = 2
     solver: SolverChoice = field(default_factory=SolverChoice)
     num_paths: int = 5
     nlp_solver: str = "snopt"
@@ -192,7 +202,7 @@ class PushingConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1), ("max_histories", 1), ("route_slack", 0), ("rounding_threads", 1), ("exclusion_rounds", 0), ("improvement_rounds", 0), ("path_bound_max_paths", 0), ("snopt_major_iterations", 1)):
+        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1), ("max_histories", 1), ("route_slack", 0), ("rounding_threads", 1), ("relaxation_threads", 1), ("branch_depth", 0), ("exclusion_rounds", 0), ("improvement_rounds", 0), ("path_bound_max_paths", 0), ("snopt_major_iterations", 1)):
             value = getattr(self, name)
             if name == "max_contacts" and value is None:
                 continue

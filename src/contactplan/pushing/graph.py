@@ -66,6 +66,8 @@ class ModeGraph:
         regions: collision-free regions (non-dimensional).
         build_time_s: time spent building and relaxing.
         max_contacts: contacts a path may make (``"tree"`` and ``"layered"``).
+        branch: in a branch of the tree (:func:`build_with_branches`), the faces every
+            path's contact sequence starts with, and whether it is exactly that.
     """
 
     graph: ConvexGraph
@@ -74,6 +76,15 @@ class ModeGraph:
     regions: list[Region] = field(default_factory=list)
     build_time_s: float = 0.0
     max_contacts: int = 0
+    branch: tuple[tuple[int, ...], bool] | None = None
+
+    @property
+    def branch_label(self) -> str:
+        """"1-2..." for the paths whose contacts start on faces 1, 2; "1" for exactly face 1."""
+        if self.branch is None:
+            return "tree"
+        prefix, exact = self.branch
+        return "-".join(map(str, prefix)) + ("" if exact else "...")
 
     @property
     def size(self) -> dict[str, int]:
@@ -138,14 +149,10 @@ class _Builder:
         self.regions = [_scaled_region(r, rho) for r in regions]
         self.region_of_face = {f: k for k, r in enumerate(self.regions) for f in r.faces}
         self.adjacency = region_adjacency(self.regions)
-        self.mg = ModeGraph(graph=ConvexGraph(), regions=self.regions)
         src = problem.port_value(problem.start, problem.pusher_start)
         tgt = problem.port_value(problem.goal, problem.pusher_goal)
         self.ports = {"start": src, "goal": tgt}
-        for name, value in ((SOURCE, src), (TARGET, tgt)):
-            if cfg.pose_moments:
-                value = np.concatenate([value, pose_moments(value[:4], None).astype(float)])
-            self.mg.graph.add_point(name, value)
+        self.new_graph()
         self.faces = [m for m in face_modes(problem) if m.face in self.region_of_face]
         self._relaxed: dict[tuple[int, bool, bool], tuple[FaceContactMode, object, VertexProgram]] = {}
         self._free: dict[tuple[int, str | None], tuple[NonCollisionMode, VertexProgram]] = {}
@@ -162,6 +169,16 @@ class _Builder:
                 f"pusher goal {problem.pusher_goal.tolist()} lies in no collision-free region "
                 "of the slider at its goal pose (too close to a corner?)."
             )
+
+    def new_graph(self) -> None:
+        """Start an empty graph holding the source and the target (the modes' relaxed
+        programs stay cached: graphs of one builder share them)."""
+        self.mg = ModeGraph(graph=ConvexGraph(), regions=self.regions)
+        for name, port in ((SOURCE, "start"), (TARGET, "goal")):
+            value = self.ports[port]
+            if self.cfg.pose_moments:
+                value = np.concatenate([value, pose_moments(value[:4], None).astype(float)])
+            self.mg.graph.add_point(name, value)
 
     def add_faces(self, tag: str = "", first: bool = False, last: bool = False) -> list[FaceContactMode]:
         """One relaxed face-contact vertex per usable face, named ``face_<i><tag>``.
@@ -313,10 +330,13 @@ class _Builder:
                 g.add_edge(names[route[:-1]], names[route])
         return names
 
-    def wire_tree(self, count: int) -> None:
-        """The ``"tree"`` layout: one vertex per contact history (see module docstring)."""
+    def wire_tree(self, count: int, prefix: tuple[int, ...] = (), exact: bool = False) -> None:
+        """The ``"tree"`` layout: one vertex per contact history (see module docstring);
+        with ``prefix`` only the paths whose contact sequence starts with it (``exact``:
+        equals it)."""
         g, rf = self.mg.graph, self.region_of_face
-        face_regions = {rf[f.face] for f in self.faces}
+        firsts = [f for f in self.faces if not prefix or f.face == prefix[0]]
+        face_regions = {rf[f.face] for f in firsts}
         approach: dict[tuple[int, ...], str] = {}
         for k in self.start_regions:
             approach |= self.trie(SOURCE, k, face_regions | set(self.goal_regions), f"start{k}", "start")
@@ -324,37 +344,43 @@ class _Builder:
             for route, name in approach.items():
                 if route[-1] in self.goal_regions:
                     g.add_edge(name, TARGET, port_v="state")
-        for base in self.faces:
-            self.wire_history(base, (base.face,), approach, count)
+        for base in firsts:
+            self.wire_history(base, (base.face,), approach, count, prefix, exact)
 
-    def wire_history(self, base: FaceContactMode, history: tuple[int, ...], entries: dict, count: int) -> None:
+    def wire_history(
+        self, base: FaceContactMode, history: tuple[int, ...], entries: dict, count: int, prefix: tuple[int, ...] = (), exact: bool = False
+    ) -> None:
         """Vertices of face ``base`` after the faces ``history[:-1]``, entered from ``entries``.
 
         ``entries`` maps routes to region vertices; those ending in front of the face lead
         to it. The final variant ends at the goal and retreats through its own trie; the
-        other one leaves through a trie towards every other face and recurses.
+        going one leaves through a trie towards every other face and recurses. Histories
+        shorter than ``prefix`` have no final variant and go on to its next face only; with
+        ``exact`` the history equal to ``prefix`` has no going variant.
         """
         g, rf = self.mg.graph, self.region_of_face
         tag = "-".join(map(str, history))
-        first = len(history) == 1
-        variants = [self.add_face(base, f"face_{base.face}_t{tag}_last", first, True)]
-        if len(history) < count:
-            variants.append(self.add_face(base, f"face_{base.face}_t{tag}", first, False))
+        first, n = len(history) == 1, len(history)
+        final = self.add_face(base, f"face_{base.face}_t{tag}_last", first, True) if n >= len(prefix) else None
+        going = None
+        if n < count and not (exact and n == len(prefix)):
+            going = self.add_face(base, f"face_{base.face}_t{tag}", first, False)
         for route, name in entries.items():
             if route[-1] == rf[base.face]:
-                for v in variants:
-                    g.add_edge(name, v.name)
-        retreat = self.trie(variants[0].name, rf[base.face], set(self.goal_regions), f"end_t{tag}", "goal")
-        for route, name in retreat.items():
-            if route[-1] in self.goal_regions:
-                g.add_edge(name, TARGET, port_v="state")
-        if len(variants) == 1:
+                for v in (final, going):
+                    if v is not None:
+                        g.add_edge(name, v.name)
+        if final is not None:
+            retreat = self.trie(final.name, rf[base.face], set(self.goal_regions), f"end_t{tag}", "goal")
+            for route, name in retreat.items():
+                if route[-1] in self.goal_regions:
+                    g.add_edge(name, TARGET, port_v="state")
+        if going is None:
             return
-        others = {rf[f.face] for f in self.faces if f.face != base.face}
-        exits = self.trie(variants[1].name, rf[base.face], others, f"t{tag}")
-        for nxt in self.faces:
-            if nxt.face != base.face:
-                self.wire_history(nxt, history + (nxt.face,), exits, count)
+        nexts = [f for f in self.faces if f.face != base.face and (n >= len(prefix) or f.face == prefix[n])]
+        exits = self.trie(going.name, rf[base.face], {rf[f.face] for f in nexts}, f"t{tag}")
+        for nxt in nexts:
+            self.wire_history(nxt, history + (nxt.face,), exits, count, prefix, exact)
 
 
 def face_histories(num_faces: int, contacts: int) -> int:
@@ -374,6 +400,36 @@ def contact_budget(config, num_faces: int) -> int:
 
 def build_mode_graph(problem: PushingProblem) -> ModeGraph:
     """Build and relax every mode, then wire the graph (see module docstring)."""
+    return _build(problem, 0)[0]
+
+
+def build_with_branches(problem: PushingProblem, depth: int) -> tuple[ModeGraph, list[ModeGraph]]:
+    """The ``"tree"`` and the tree split by the first ``depth`` contacts (at most
+    ``max_contacts``): one graph per contact sequence h of length ``depth`` holding the
+    paths that start with h, and one per shorter sequence holding exactly the paths that
+    make those contacts. The branches share no vertex but the source and the target (each
+    has its own copy of the routes it needs), and all graphs share the modes' relaxed programs.
+
+    Every path of the tree lies in exactly one branch, so min_b L_b over the branches'
+    relaxation bounds L_b is a lower bound on every plan. It is at least the whole tree's
+    L (a branch's relaxed flows are relaxed flows of the tree) and often above it: in a
+    branch no flow can split between contact sequences above ``depth``, which the
+    relaxation of the tree exploits where a route vertex feeds several faces. Box 0–3,
+    loaded VM: L 12.33 / 18.84 / 14.50 / 18.76 for the tree, the same for depth 1, and
+    12.47 / 19.71 / 15.19 / 19.32 for depth 2 (+1.1–4.8 %), the 16 branches solved one
+    after the other in 5.6–8.1 s against 7.9–9.2 s for the tree.
+
+    Raises:
+        InputError: the layout is not ``"tree"``, or ``depth`` < 1.
+    """
+    if problem.config.graph_layout != "tree":
+        raise InputError(f"branches need the 'tree' layout; got {problem.config.graph_layout!r}.")
+    if depth < 1:
+        raise InputError(f"branches split by at least one contact; got depth {depth}.")
+    return _build(problem, depth)
+
+
+def _build(problem: PushingProblem, depth: int) -> tuple[ModeGraph, list[ModeGraph]]:
     start_time = time.perf_counter()
     builder = _Builder(problem)
     layout = problem.config.graph_layout
@@ -396,8 +452,29 @@ def build_mode_graph(problem: PushingProblem) -> ModeGraph:
             builder.wire_exits(faces, faces)
         else:
             builder.wire_pairs(faces)
-    mg = builder.mg
-    mg.max_contacts = count if layout in ("tree", "layered") else 0
+    mg = _finish(builder, count)
+    parts = []
+    for prefix, exact in _branch_sequences([f.face for f in builder.faces], min(depth, count)):
+        builder.new_graph()
+        builder.wire_tree(count, prefix, exact)
+        parts.append(_finish(builder, count))
+        parts[-1].branch = (prefix, exact)
     mg.build_time_s = time.perf_counter() - start_time
-    log.info("graph built: %s in %.2f s", mg.size, mg.build_time_s)
+    log.info("graph built: %s%s in %.2f s", mg.size, f" and {len(parts)} branches" if parts else "", mg.build_time_s)
+    return mg, parts
+
+
+def _branch_sequences(faces: list[int], depth: int) -> list[tuple[tuple[int, ...], bool]]:
+    """(h, exact) for every contact sequence h (no face twice in a row): exactly h when
+    shorter than ``depth``, every path starting with h when of length ``depth``."""
+    out, level = [], [(f,) for f in faces]
+    for n in range(1, depth + 1):
+        out += [(h, n < depth) for h in level]
+        level = [h + (f,) for h in level for f in faces if f != h[-1]]
+    return out
+
+
+def _finish(builder: _Builder, count: int) -> ModeGraph:
+    mg = builder.mg
+    mg.max_contacts = count if builder.cfg.graph_layout in ("tree", "layered") else 0
     return mg

@@ -22,9 +22,18 @@ from dataclasses import asdict
 import numpy as np
 
 from contactplan.errors import InfeasibleProblemError, SolverError
-from contactplan.gcs.shortest_path import certified_cost, count_paths, path_bound, restrict, sample_paths, solve_relaxation
+from contactplan.gcs.shortest_path import (
+    RelaxedSolution,
+    certified_cost,
+    count_paths,
+    path_bound,
+    restrict,
+    sample_paths,
+    solve_relaxation,
+    solve_relaxations,
+)
 from contactplan.pushing.checker import check_plan
-from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_mode_graph
+from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_mode_graph, build_with_branches
 from contactplan.pushing.plan import Plan, physical_knots, problem_header
 from contactplan.pushing.problem import PushingProblem
 from contactplan.pushing.rounding import polish_all
@@ -70,22 +79,23 @@ class PushingPlanner:
         cfg = problem.config
         t0 = time.perf_counter()
         log.info("[1/3] building the mode graph for slider %r", problem.slider.name)
-        mg = build_mode_graph(problem)
+        branched = cfg.branch_depth > 0 and cfg.graph_layout == "tree"
+        mg, branches = build_with_branches(problem, cfg.branch_depth) if branched else (build_mode_graph(problem), [])
         t_build = time.perf_counter() - t0
 
-        log.info("[2/3] solving the GCS relaxation (%d vertices, %d edges)", mg.size["vertices"], mg.size["edges"])
-        relaxed = solve_relaxation(mg.graph, SOURCE, TARGET, cfg.solver, preprocessing=cfg.graph_layout != "tree")
+        log.info("[2/3] solving the GCS relaxation (%d vertices, %d edges%s)", mg.size["vertices"], mg.size["edges"], f", as {len(branches)} branches" if branches else "")
+        relaxed, sources, branch_bounds = self._relax(problem, mg, branches)
         t_relax = time.perf_counter() - t0 - t_build
 
         attempts: list[dict] = []
         best = None
         tried: set[tuple[str, ...]] = set()
-        flows = relaxed
+        flows = sources
         budgets = [cfg.num_paths, 4 * cfg.num_paths] + [cfg.num_paths] * cfg.exclusion_rounds
         for round_index, budget in enumerate(budgets):
             if round_index >= 2:
-                flows = self._exclude_tried(problem, mg, tried, f"exclusion {round_index - 1}")
-                if flows is None:
+                flows = self._exclude_tried(problem, mg, branches, tried, f"exclusion {round_index - 1}")
+                if not flows:
                     break
             log.info("[3/3] rounding: sampling up to %d paths (round %d)", budget, round_index + 1)
             best = self._round_new_paths(problem, mg, flows, budget, cfg.seed + round_index, tried, relaxed.lower_bound, attempts, best)
@@ -95,12 +105,13 @@ class PushingPlanner:
         while best is not None and improvements < cfg.improvement_rounds and best[2]["gap"] > cfg.improvement_gap:
             improvements += 1
             log.info("[3/3] rounding: gap %.1f %% > %.1f %%, looking for a cheaper plan", 100 * best[2]["gap"], 100 * cfg.improvement_gap)
-            flows = self._exclude_tried(problem, mg, tried, f"improvement {improvements}")
-            if flows is None:
+            flows = self._exclude_tried(problem, mg, branches, tried, f"improvement {improvements}")
+            if not flows:
                 break
             seed = cfg.seed + len(budgets) + improvements
             best = self._round_new_paths(problem, mg, flows, cfg.num_paths, seed, tried, relaxed.lower_bound, attempts, best)
-        mg.graph.allow_all()
+        for graph in [mg.graph] + [b.graph for b in branches]:
+            graph.allow_all()
         t_round = time.perf_counter() - t0 - t_build - t_relax
         if best is None:
             outcomes = Counter(a.get("nlp", f"restriction:{a['restriction']}") for a in attempts)
@@ -117,6 +128,7 @@ class PushingPlanner:
         document["stats"] = {
             "times": {"build": t_build, "relax": t_relax, "round": t_round, "bound": t_bound, "total": time.perf_counter() - t0},
             "bounds": bounds,
+            "branch_bounds": branch_bounds,
             "relaxation_status": relaxed.status,
             "improvement_rounds": improvements,
             "restriction_cost": candidate.cost,
@@ -182,30 +194,78 @@ class PushingPlanner:
         return bounds
 
     @staticmethod
-    def _exclude_tried(problem, mg, tried, label):
+    def _relax(problem, mg, branches):
+        """The first relaxation: of the whole graph, or of its ``branches`` at once.
+
+        Returns (the relaxed solution holding the bound and status, [(graph, solution)] to
+        draw paths from in this order, {branch label: bound}). The bound
+        of the branches is the least of theirs (the paths of the tree split among them);
+        infeasible branches hold no path. If a branch fails numerically, the whole graph
+        is relaxed instead.
+
+        Raises:
+            InfeasibleProblemError: every branch (or the graph) is infeasible.
+            SolverError: the relaxation of the whole graph failed.
+        """
+        cfg = problem.config
+        if branches:
+            try:
+                solutions = solve_relaxations([b.graph for b in branches], SOURCE, TARGET, cfg.solver, cfg.relaxation_threads, preprocessing=False)
+            except SolverError as exc:
+                log.warning("a branch failed (%s): relaxing the whole graph", exc)
+            else:
+                solved = sorted(((s.lower_bound, k) for k, s in enumerate(solutions) if s is not None))
+                named = {
+                    b.branch_label: (s.lower_bound if s is not None else float("inf")) for b, s in zip(branches, solutions)
+                }
+                if not solved:
+                    raise InfeasibleProblemError("the GCS relaxation is infeasible in every branch: the goal cannot be reached", status="infeasible")
+                best = solutions[solved[0][1]]
+                relaxed = RelaxedSolution(best.lower_bound, best.flows, best.result, sum(s.solve_time_s for s in solutions if s is not None), best.status)
+                log.info("%d branches, least bounds: %s", len(branches), ", ".join(f"{name} {bound:.5g}" for name, bound in sorted(named.items(), key=lambda kv: kv[1])[:4]))
+                return relaxed, [(branches[k].graph, solutions[k]) for _, k in solved], named
+        relaxed = solve_relaxation(mg.graph, SOURCE, TARGET, cfg.solver, preprocessing=cfg.graph_layout != "tree")
+        return relaxed, [(mg.graph, relaxed)], {}
+
+    @classmethod
+    def _exclude_tried(cls, problem, mg, branches, tried, label):
         """Relaxed flows with the last contact of every path tried so far forbidden.
 
         When no sampled path rounds to a valid plan (the SDP can accept a mode sequence
         the original problem cannot do), or the plan found is far above the bound (the
         SDP is loose on its path), the relaxation is solved again without the face
         vertices those paths ended their pushing in, so that the flows move to other
-        contact sequences. The lower bound of the plan stays the first one.
-        Returns None if the relaxation without them fails.
+        contact sequences (in the ``branches``, if given). The lower bound of the plan
+        stays the first one. Returns [(graph, solution)] to draw paths from, empty if no
+        relaxation is left without them.
         """
+        graphs = [b.graph for b in branches] or [mg.graph]
         for path in tried:
-            last = [name for name in path if name.startswith("face_")][-1:]
-            for name in last:
-                mg.graph.forbid_entering(name)
+            for name in [name for name in path if name.startswith("face_")][-1:]:
+                for graph in graphs:
+                    if name in graph.vertices:
+                        graph.forbid_entering(name)
         log.info("[3/3] rounding: relaxation without the %d contact sequences tried (%s)", len(tried), label)
+        cfg = problem.config
         try:
-            return solve_relaxation(mg.graph, SOURCE, TARGET, problem.config.solver, preprocessing=False)
-        except (InfeasibleProblemError, SolverError) as exc:
+            solutions = solve_relaxations(graphs, SOURCE, TARGET, cfg.solver, cfg.relaxation_threads, preprocessing=False)
+        except SolverError as exc:
             log.warning("no relaxation left after excluding the paths tried: %s", exc)
-            return None
+            return []
+        ranked = sorted((s.lower_bound, k) for k, s in enumerate(solutions) if s is not None)
+        if not ranked:
+            log.warning("no relaxation left after excluding the paths tried: every one is infeasible")
+        return [(graphs[k], solutions[k]) for _, k in ranked]
 
     def _round_new_paths(self, problem, mg, flows, budget, seed, tried, lower_bound, attempts, best):
-        """Draw up to ``budget`` paths from ``flows``, round those not tried before (added to ``tried``)."""
-        paths = [p for p in sample_paths(mg.graph, SOURCE, TARGET, flows, budget, seed) if p not in tried]
+        """Draw up to ``budget`` paths not tried before (added to ``tried``) from ``flows``,
+        [(graph, relaxed solution)], the first graph's first, and round them on ``mg``."""
+        paths: list[tuple[str, ...]] = []
+        for graph, solution in flows:
+            paths += [p for p in sample_paths(graph, SOURCE, TARGET, solution, budget, seed) if p not in tried and p not in paths]
+            if len(paths) >= budget:
+                break
+        paths = paths[:budget]
         tried.update(paths)
         return self._round(problem, mg, lower_bound, paths, attempts, best)
 
