@@ -7,7 +7,7 @@ import pytest
 from contactplan.gcs.shortest_path import restrict, sample_paths, solve_relaxation
 from contactplan.pushing.config import PushingConfig
 from contactplan.pushing.geometry import standard_slider
-from contactplan.pushing.graph import SOURCE, TARGET, build_mode_graph, build_with_branches, contact_budget, face_histories
+from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_branches, build_mode_graph, contact_budget, face_histories
 from contactplan.pushing.problem import PushingProblem
 from contactplan.relax import SolverChoice
 
@@ -122,7 +122,7 @@ def test_branches_split_the_paths_of_the_tree_by_first_contact_and_bound_them():
     from contactplan.gcs import all_paths, solve_relaxations
 
     problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(max_contacts=2))
-    tree, branches = build_with_branches(problem, 2)
+    tree, branches = build_mode_graph(problem), build_branches(problem, 2)
     paths = set(all_paths(tree.graph, SOURCE, TARGET))
     split = [set(all_paths(b.graph, SOURCE, TARGET)) for b in branches]
     assert len(branches) == 3 + 6 and sum(map(len, split)) == len(paths) and set().union(*split) == paths
@@ -131,10 +131,14 @@ def test_branches_split_the_paths_of_the_tree_by_first_contact_and_bound_them():
         for p in branch_paths:
             faces = tuple(int(n.split("_")[1]) for n in p if n.startswith("face_"))
             assert faces == prefix if exact else faces[: len(prefix)] == prefix
+    forest = ModeGraph.forest(branches)
+    some = next(iter(split[4]))
+    assert forest.graph_of(some) is branches[4].graph and forest.size["branches"] == 9
+    assert forest.program(some[3]) is branches[4].graph.programs[some[3]]
     whole = solve_relaxation(tree.graph, SOURCE, TARGET, SolverChoice(), preprocessing=False).lower_bound
     solutions = solve_relaxations([b.graph for b in branches], SOURCE, TARGET, SolverChoice(), preprocessing=False)
     least = min(s.lower_bound for s in solutions if s is not None)  # None: no path of that branch reaches the goal
     best = min(restrict(tree.graph, p, SolverChoice()).cost for p in paths)
     assert whole * (1 - 1e-5) <= least <= best * (1 + 1e-5)
     with pytest.raises(InputError, match="branches need the 'tree' layout"):
-        build_with_branches(PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(graph_layout="layered")), 1)
+        build_branches(PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(graph_layout="layered")), 1)

@@ -131,7 +131,7 @@ class PushingConfig:
             1 +6.9 / +4.9 % (contact point alone +6.6 / +3.4 %) at 6.5 times. Off by
             default (the box's 5 s budget).
         branch_depth: (``"tree"`` only) N ≥ 1: relax the tree as one graph per sequence of
-            its first N contacts (:func:`~contactplan.pushing.graph.build_with_branches`);
+            its first N contacts (:func:`~contactplan.pushing.graph.build_branches`);
             the lower bound is the least of the branches' bounds, at least the whole
             tree's, and rounding draws paths from the branches in the order of their
             bounds. No flow can split between the contact sequences of two branches, which

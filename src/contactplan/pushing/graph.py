@@ -31,6 +31,13 @@ and the relaxation loses 2–10 % against the best path instead of 20–90 % (se
 benchmarks/RESULTS.md). Its size grows like F (F − 1)^(K−1), hence the automatic
 max_contacts of :func:`contact_budget`. A vertex of the tree imposes its program on
 its outgoing edge(s) only (:meth:`ConvexGraph.add_vertex`), once instead of twice.
+
+The tree still lets a relaxed flow split where one route vertex leads on to several
+faces (the approach to the first contact, the exits between contacts): the route's
+pusher position is then the average of the positions the branches continue from.
+:func:`build_branches` cuts the tree into one graph per sequence of its first
+contacts, so that no flow splits between them; the least of the branches' bounds is the
+planner's bound.
 """
 
 from __future__ import annotations
@@ -60,23 +67,57 @@ class ModeGraph:
     """The graph and the mode objects behind its vertices.
 
     Attributes:
-        graph: the convex graph (GCS) with relaxed face modes.
+        graph: the convex graph (GCS) with relaxed face modes; None for the branches of
+            a tree taken together (:meth:`forest`).
         modes: {vertex name: mode}.
         relaxations: {face vertex name: Relaxation} (moment blocks for tightness).
         regions: collision-free regions (non-dimensional).
         build_time_s: time spent building and relaxing.
         max_contacts: contacts a path may make (``"tree"`` and ``"layered"``).
-        branch: in a branch of the tree (:func:`build_with_branches`), the faces every
+        branch: in a branch of the tree (:func:`build_branches`), the faces every
             path's contact sequence starts with, and whether it is exactly that.
+        branches: the branches of a :meth:`forest`.
     """
 
-    graph: ConvexGraph
+    graph: ConvexGraph | None
     modes: dict[str, object] = field(default_factory=dict)
     relaxations: dict[str, object] = field(default_factory=dict)
     regions: list[Region] = field(default_factory=list)
     build_time_s: float = 0.0
     max_contacts: int = 0
     branch: tuple[tuple[int, ...], bool] | None = None
+    branches: list[ModeGraph] = field(default_factory=list)
+
+    @classmethod
+    def forest(cls, branches: list[ModeGraph]) -> ModeGraph:
+        """The branches of one tree as one mode graph: their modes and relaxations (the
+        same objects wherever a name recurs); a path is restricted in its own branch."""
+        mg = cls(graph=None, regions=branches[0].regions, max_contacts=branches[0].max_contacts, branches=list(branches))
+        for b in branches:
+            mg.modes.update(b.modes)
+            mg.relaxations.update(b.relaxations)
+        mg.build_time_s = sum(b.build_time_s for b in branches)
+        return mg
+
+    @property
+    def graphs(self) -> list[ConvexGraph]:
+        """The convex graph, or each branch's."""
+        return [self.graph] if self.graph is not None else [b.graph for b in self.branches]
+
+    def graph_of(self, path: tuple[str, ...]) -> ConvexGraph:
+        """The graph holding every edge of ``path``.
+
+        Raises:
+            InputError: no graph holds the path.
+        """
+        for graph in self.graphs:
+            if all(edge in graph.edges for edge in zip(path, path[1:])):
+                return graph
+        raise InputError(f"no graph holds the path {path}")
+
+    def program(self, name: str) -> VertexProgram:
+        """The program placed on vertex ``name``."""
+        return next(g.programs[name] for g in self.graphs if name in g.programs)
 
     @property
     def branch_label(self) -> str:
@@ -88,7 +129,9 @@ class ModeGraph:
 
     @property
     def size(self) -> dict[str, int]:
-        size = dict(self.graph.size)
+        size = {key: sum(g.size[key] for g in self.graphs) for key in ("vertices", "edges")}
+        if self.branches:
+            size["branches"] = len(self.branches)
         size["psd_blocks"] = sum(r.num_psd_blocks for r in self.relaxations.values())
         size["relaxed_variables"] = sum(r.num_variables for r in self.relaxations.values())
         size["max_contacts"] = self.max_contacts
@@ -400,36 +443,6 @@ def contact_budget(config, num_faces: int) -> int:
 
 def build_mode_graph(problem: PushingProblem) -> ModeGraph:
     """Build and relax every mode, then wire the graph (see module docstring)."""
-    return _build(problem, 0)[0]
-
-
-def build_with_branches(problem: PushingProblem, depth: int) -> tuple[ModeGraph, list[ModeGraph]]:
-    """The ``"tree"`` and the tree split by the first ``depth`` contacts (at most
-    ``max_contacts``): one graph per contact sequence h of length ``depth`` holding the
-    paths that start with h, and one per shorter sequence holding exactly the paths that
-    make those contacts. The branches share no vertex but the source and the target (each
-    has its own copy of the routes it needs), and all graphs share the modes' relaxed programs.
-
-    Every path of the tree lies in exactly one branch, so min_b L_b over the branches'
-    relaxation bounds L_b is a lower bound on every plan. It is at least the whole tree's
-    L (a branch's relaxed flows are relaxed flows of the tree) and often above it: in a
-    branch no flow can split between contact sequences above ``depth``, which the
-    relaxation of the tree exploits where a route vertex feeds several faces. Box 0–3,
-    loaded VM: L 12.33 / 18.84 / 14.50 / 18.76 for the tree, the same for depth 1, and
-    12.47 / 19.71 / 15.19 / 19.32 for depth 2 (+1.1–4.8 %), the 16 branches solved one
-    after the other in 5.6–8.1 s against 7.9–9.2 s for the tree.
-
-    Raises:
-        InputError: the layout is not ``"tree"``, or ``depth`` < 1.
-    """
-    if problem.config.graph_layout != "tree":
-        raise InputError(f"branches need the 'tree' layout; got {problem.config.graph_layout!r}.")
-    if depth < 1:
-        raise InputError(f"branches split by at least one contact; got depth {depth}.")
-    return _build(problem, depth)
-
-
-def _build(problem: PushingProblem, depth: int) -> tuple[ModeGraph, list[ModeGraph]]:
     start_time = time.perf_counter()
     builder = _Builder(problem)
     layout = problem.config.graph_layout
@@ -453,15 +466,49 @@ def _build(problem: PushingProblem, depth: int) -> tuple[ModeGraph, list[ModeGra
         else:
             builder.wire_pairs(faces)
     mg = _finish(builder, count)
-    parts = []
-    for prefix, exact in _branch_sequences([f.face for f in builder.faces], min(depth, count)):
-        builder.new_graph()
-        builder.wire_tree(count, prefix, exact)
-        parts.append(_finish(builder, count))
-        parts[-1].branch = (prefix, exact)
     mg.build_time_s = time.perf_counter() - start_time
-    log.info("graph built: %s%s in %.2f s", mg.size, f" and {len(parts)} branches" if parts else "", mg.build_time_s)
-    return mg, parts
+    log.info("graph built: %s in %.2f s", mg.size, mg.build_time_s)
+    return mg
+
+
+def build_branches(problem: PushingProblem, depth: int) -> list[ModeGraph]:
+    """The ``"tree"`` split by its first ``depth`` contacts (at most ``max_contacts``): one
+    graph per contact sequence h of length ``depth`` holding the paths that start with h,
+    and one per shorter sequence holding exactly the paths that make those contacts. The
+    branches share no vertex but the source and the target (each has its own copy of the
+    routes it needs), and they share the modes' relaxed programs.
+
+    Every path of the tree lies in exactly one branch, so min_b L_b over the branches'
+    relaxation bounds L_b is a lower bound on every plan. It is at least the whole tree's
+    L (a branch's relaxed flows are relaxed flows of the tree) and often above it: in a
+    branch no flow can split between contact sequences above ``depth``, which the
+    relaxation of the tree exploits where a route vertex feeds several faces. Box 0–3,
+    loaded VM: L 12.33 / 18.84 / 14.50 / 18.76 for the tree, the same for depth 1, and
+    12.47 / 19.71 / 15.19 / 19.32 for depth 2 (+1.1–4.8 %), the 16 branches solved one
+    after the other in 5.6–8.1 s against 7.9–9.2 s for the tree.
+
+    Raises:
+        InputError: the layout is not ``"tree"``, or ``depth`` < 1.
+    """
+    if problem.config.graph_layout != "tree":
+        raise InputError(f"branches need the 'tree' layout; got {problem.config.graph_layout!r}.")
+    if depth < 1:
+        raise InputError(f"branches split by at least one contact; got depth {depth}.")
+    start_time = time.perf_counter()
+    builder = _Builder(problem)
+    count = contact_budget(problem.config, len(builder.faces))
+    branches = []
+    for prefix, exact in _branch_sequences([f.face for f in builder.faces], min(depth, count)):
+        if branches:
+            builder.new_graph()
+        builder.wire_tree(count, prefix, exact)
+        branches.append(_finish(builder, count))
+        branches[-1].branch = (prefix, exact)
+    elapsed = time.perf_counter() - start_time
+    for b in branches:
+        b.build_time_s = elapsed / len(branches)
+    log.info("%d branches built (%d vertices) in %.2f s", len(branches), sum(b.size["vertices"] for b in branches), elapsed)
+    return branches
 
 
 def _branch_sequences(faces: list[int], depth: int) -> list[tuple[tuple[int, ...], bool]]:

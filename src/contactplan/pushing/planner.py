@@ -1,7 +1,9 @@
 """The planar pushing planner: build, relax, round, certify.
 
 1. build   -- one vertex per contact mode; face modes relaxed to spectrahedra;
-2. relax   -- the GCS convex relaxation: a certified lower bound and edge flows;
+2. relax   -- the GCS convex relaxation: a certified lower bound and edge flows; on the
+              ``tree``, one relaxation per branch of its first ``branch_depth`` contacts
+              (two at a time), the bound the least of theirs;
 3. round   -- paths drawn from the flows, the convex restriction on each, then a local
               NLP on the original non-convex constraints warm-started from it; every
               candidate plan is verified by the independent checker and the cheapest
@@ -17,7 +19,7 @@ from __future__ import annotations
 import logging
 import time
 from collections import Counter
-from dataclasses import asdict
+from dataclasses import asdict, replace
 
 import numpy as np
 
@@ -33,7 +35,7 @@ from contactplan.gcs.shortest_path import (
     solve_relaxations,
 )
 from contactplan.pushing.checker import check_plan
-from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_mode_graph, build_with_branches
+from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_branches, build_mode_graph
 from contactplan.pushing.plan import Plan, physical_knots, problem_header
 from contactplan.pushing.problem import PushingProblem
 from contactplan.pushing.rounding import polish_all
@@ -80,11 +82,11 @@ class PushingPlanner:
         t0 = time.perf_counter()
         log.info("[1/3] building the mode graph for slider %r", problem.slider.name)
         branched = cfg.branch_depth > 0 and cfg.graph_layout == "tree"
-        mg, branches = build_with_branches(problem, cfg.branch_depth) if branched else (build_mode_graph(problem), [])
+        mg = ModeGraph.forest(build_branches(problem, cfg.branch_depth)) if branched else build_mode_graph(problem)
         t_build = time.perf_counter() - t0
 
-        log.info("[2/3] solving the GCS relaxation (%d vertices, %d edges%s)", mg.size["vertices"], mg.size["edges"], f", as {len(branches)} branches" if branches else "")
-        relaxed, sources, branch_bounds = self._relax(problem, mg, branches)
+        log.info("[2/3] solving the GCS relaxation (%d vertices, %d edges%s)", mg.size["vertices"], mg.size["edges"], f", {len(mg.branches)} branches" if branched else "")
+        mg, relaxed, sources, branch_bounds = self._relax(problem, mg)
         t_relax = time.perf_counter() - t0 - t_build
 
         attempts: list[dict] = []
@@ -94,7 +96,7 @@ class PushingPlanner:
         budgets = [cfg.num_paths, 4 * cfg.num_paths] + [cfg.num_paths] * cfg.exclusion_rounds
         for round_index, budget in enumerate(budgets):
             if round_index >= 2:
-                flows = self._exclude_tried(problem, mg, branches, tried, f"exclusion {round_index - 1}")
+                flows = self._exclude_tried(problem, mg, tried, f"exclusion {round_index - 1}")
                 if not flows:
                     break
             log.info("[3/3] rounding: sampling up to %d paths (round %d)", budget, round_index + 1)
@@ -105,12 +107,12 @@ class PushingPlanner:
         while best is not None and improvements < cfg.improvement_rounds and best[2]["gap"] > cfg.improvement_gap:
             improvements += 1
             log.info("[3/3] rounding: gap %.1f %% > %.1f %%, looking for a cheaper plan", 100 * best[2]["gap"], 100 * cfg.improvement_gap)
-            flows = self._exclude_tried(problem, mg, branches, tried, f"improvement {improvements}")
+            flows = self._exclude_tried(problem, mg, tried, f"improvement {improvements}")
             if not flows:
                 break
             seed = cfg.seed + len(budgets) + improvements
             best = self._round_new_paths(problem, mg, flows, cfg.num_paths, seed, tried, relaxed.lower_bound, attempts, best)
-        for graph in [mg.graph] + [b.graph for b in branches]:
+        for graph in mg.graphs:
             graph.allow_all()
         t_round = time.perf_counter() - t0 - t_build - t_relax
         if best is None:
@@ -161,7 +163,7 @@ class PushingPlanner:
         bounds: dict = {"relaxation": relaxation_bound, "paths": None}
         if not cfg.path_bound_max_paths:
             return bounds
-        paths = count_paths(mg.graph, SOURCE, TARGET)
+        paths = sum(count_paths(graph, SOURCE, TARGET) for graph in mg.graphs)
         bounds["path_count"] = paths
         if paths > cfg.path_bound_max_paths:
             log.info("[bound] %d paths > path_bound_max_paths = %d, keeping the relaxation's bound", paths, cfg.path_bound_max_paths)
@@ -172,7 +174,16 @@ class PushingPlanner:
             if cost is not None:
                 known[tuple(attempt["path"])] = cost
         log.info("[bound] convex restrictions of the %d paths (%d solved while rounding)", paths, len(known))
-        result = path_bound(mg.graph, SOURCE, TARGET, cfg.solver, known=known, fallback=relaxation_bound)
+        parts = [path_bound(graph, SOURCE, TARGET, cfg.solver, known=known, fallback=relaxation_bound) for graph in mg.graphs]
+        least = min(parts, key=lambda r: r.lower_bound)  # every path lies in one graph
+        result = replace(
+            least,
+            paths=sum(r.paths for r in parts),
+            solved=sum(r.solved for r in parts),
+            infeasible=sum(r.infeasible for r in parts),
+            failed=sum(r.failed for r in parts),
+            solve_time_s=sum(r.solve_time_s for r in parts),
+        )
         bound = max(relaxation_bound, result.lower_bound)
         bounds.update(
             paths=result.lower_bound,
@@ -194,52 +205,52 @@ class PushingPlanner:
         return bounds
 
     @staticmethod
-    def _relax(problem, mg, branches):
-        """The first relaxation: of the whole graph, or of its ``branches`` at once.
+    def _relax(problem, mg):
+        """The first relaxation: of the graph, or of the branches of a forest at once.
 
-        Returns (the relaxed solution holding the bound and status, [(graph, solution)] to
-        draw paths from in this order, {branch label: bound}). The bound
-        of the branches is the least of theirs (the paths of the tree split among them);
-        infeasible branches hold no path. If a branch fails numerically, the whole graph
-        is relaxed instead.
+        Returns (the mode graph to round on, the relaxed solution holding the bound and
+        status, [(graph, solution)] to draw paths from in this order, {branch label:
+        bound}). The bound of the branches is the least of theirs (the paths of the tree
+        split among them); infeasible branches hold no path. If a branch fails
+        numerically, the whole tree is built and relaxed instead.
 
         Raises:
             InfeasibleProblemError: every branch (or the graph) is infeasible.
             SolverError: the relaxation of the whole graph failed.
         """
         cfg = problem.config
-        if branches:
+        if mg.branches:
             try:
-                solutions = solve_relaxations([b.graph for b in branches], SOURCE, TARGET, cfg.solver, cfg.relaxation_threads, preprocessing=False)
+                solutions = solve_relaxations(mg.graphs, SOURCE, TARGET, cfg.solver, cfg.relaxation_threads, preprocessing=False)
             except SolverError as exc:
-                log.warning("a branch failed (%s): relaxing the whole graph", exc)
+                log.warning("a branch failed (%s): relaxing the whole tree", exc)
+                mg = build_mode_graph(problem)
             else:
-                solved = sorted(((s.lower_bound, k) for k, s in enumerate(solutions) if s is not None))
-                named = {
-                    b.branch_label: (s.lower_bound if s is not None else float("inf")) for b, s in zip(branches, solutions)
-                }
+                solved = sorted((s.lower_bound, k) for k, s in enumerate(solutions) if s is not None)
+                named = {b.branch_label: (s.lower_bound if s is not None else float("inf")) for b, s in zip(mg.branches, solutions)}
                 if not solved:
                     raise InfeasibleProblemError("the GCS relaxation is infeasible in every branch: the goal cannot be reached", status="infeasible")
                 best = solutions[solved[0][1]]
                 relaxed = RelaxedSolution(best.lower_bound, best.flows, best.result, sum(s.solve_time_s for s in solutions if s is not None), best.status)
-                log.info("%d branches, least bounds: %s", len(branches), ", ".join(f"{name} {bound:.5g}" for name, bound in sorted(named.items(), key=lambda kv: kv[1])[:4]))
-                return relaxed, [(branches[k].graph, solutions[k]) for _, k in solved], named
+                least = sorted(named.items(), key=lambda kv: kv[1])[:4]
+                log.info("%d branches, the least bounds: %s", len(solutions), ", ".join(f"{name} {bound:.5g}" for name, bound in least))
+                return mg, relaxed, [(mg.branches[k].graph, solutions[k]) for _, k in solved], named
         relaxed = solve_relaxation(mg.graph, SOURCE, TARGET, cfg.solver, preprocessing=cfg.graph_layout != "tree")
-        return relaxed, [(mg.graph, relaxed)], {}
+        return mg, relaxed, [(mg.graph, relaxed)], {}
 
-    @classmethod
-    def _exclude_tried(cls, problem, mg, branches, tried, label):
+    @staticmethod
+    def _exclude_tried(problem, mg, tried, label):
         """Relaxed flows with the last contact of every path tried so far forbidden.
 
         When no sampled path rounds to a valid plan (the SDP can accept a mode sequence
         the original problem cannot do), or the plan found is far above the bound (the
         SDP is loose on its path), the relaxation is solved again without the face
         vertices those paths ended their pushing in, so that the flows move to other
-        contact sequences (in the ``branches``, if given). The lower bound of the plan
+        contact sequences (in every branch of a forest). The lower bound of the plan
         stays the first one. Returns [(graph, solution)] to draw paths from, empty if no
         relaxation is left without them.
         """
-        graphs = [b.graph for b in branches] or [mg.graph]
+        graphs = mg.graphs
         for path in tried:
             for name in [name for name in path if name.startswith("face_")][-1:]:
                 for graph in graphs:
@@ -276,7 +287,7 @@ class PushingPlanner:
         restriction is no cheaper than the best plan so far are not polished.
         """
         cfg = problem.config
-        candidates = sorted((restrict(mg.graph, p, cfg.solver) for p in paths), key=lambda c: c.cost)
+        candidates = sorted((restrict(mg.graph_of(p), p, cfg.solver) for p in paths), key=lambda c: c.cost)
         bound = best[1].cost if best is not None else float("inf")
         hopeful = [c for c in candidates if np.isfinite(c.cost) and c.cost < bound]
         polished = dict(zip((c.vertices for c in hopeful), polish_all(problem, mg, hopeful, bound)))

@@ -143,7 +143,7 @@ def _program(problem: PushingProblem, mg: ModeGraph, candidate: PathCandidate) -
         mode = mg.modes[name]
         variables = mode.add_to(prog)
         handles[name] = variables
-        vp = mg.graph.programs[name]
+        vp = mg.program(name)
         index = vp.program.FindDecisionVariableIndices(vp.data.flat())
         prog.SetInitialGuess(variables.flat(), candidate.values[name][index])
     ends = {
