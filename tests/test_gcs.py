@@ -45,29 +45,28 @@ def test_known_shortest_path():
     assert other.cost == pytest.approx(10.0, abs=1e-5)
 
 
-def test_unreachable_target_is_reported():
-    from contactplan.errors import InfeasibleProblemError
-
+def unreachable() -> ConvexGraph:
+    """Source 0 -> A -> target 30, outside A's set [−10, 10]: no path."""
     g = ConvexGraph()
     g.add_point("s", [0.0])
-    g.add_point("t", [30.0])  # outside every vertex set
+    g.add_point("t", [30.0])
     g.add_vertex("A", segment(1.0))
     g.add_edge("s", "A", port_u="state")
     g.add_edge("A", "t", port_v="state")
+    return g
+
+
+def test_unreachable_target_is_reported():
+    from contactplan.errors import InfeasibleProblemError
+
     with pytest.raises(InfeasibleProblemError, match="infeasible"):
-        solve_relaxation(g, "s", "t", SolverChoice())
+        solve_relaxation(unreachable(), "s", "t", SolverChoice())
 
 
 def test_relaxations_of_several_graphs_in_threads_mark_the_infeasible_ones():
     from contactplan.gcs import solve_relaxations
 
-    unreachable = ConvexGraph()
-    unreachable.add_point("s", [0.0])
-    unreachable.add_point("t", [30.0])  # outside every vertex set
-    unreachable.add_vertex("A", segment(1.0))
-    unreachable.add_edge("s", "A", port_u="state")
-    unreachable.add_edge("A", "t", port_v="state")
-    solutions = solve_relaxations([two_routes(), unreachable, two_routes(on_out_edges=True)], "s", "t", SolverChoice(), threads=2, preprocessing=False)
+    solutions = solve_relaxations([two_routes(), unreachable(), two_routes(on_out_edges=True)], "s", "t", SolverChoice(), threads=2, preprocessing=False)
     assert solutions[1] is None
     assert solutions[0].lower_bound <= 7.5 + 1e-5
     assert solutions[2].lower_bound == pytest.approx(7.5, abs=1e-4)
