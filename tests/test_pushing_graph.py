@@ -7,7 +7,16 @@ import pytest
 from contactplan.gcs.shortest_path import restrict, sample_paths, solve_relaxation
 from contactplan.pushing.config import PushingConfig
 from contactplan.pushing.geometry import standard_slider
-from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_branches, build_mode_graph, contact_budget, face_histories
+from contactplan.pushing.graph import (
+    SOURCE,
+    TARGET,
+    ModeGraph,
+    build_branches,
+    build_mode_graph,
+    contact_budget,
+    face_histories,
+    localized_variables,
+)
 from contactplan.pushing.problem import PushingProblem
 from contactplan.relax import SolverChoice
 
@@ -121,7 +130,8 @@ def test_branches_split_the_paths_of_the_tree_by_first_contact_and_bound_them():
     from contactplan.errors import InputError
     from contactplan.gcs import all_paths, solve_relaxations
 
-    problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(max_contacts=2))
+    # The same programs in the tree and its branches (no automatic localizing).
+    problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(max_contacts=2, localize=()))
     tree, branches = build_mode_graph(problem), build_branches(problem, 2)
     paths = set(all_paths(tree.graph, SOURCE, TARGET))
     split = [set(all_paths(b.graph, SOURCE, TARGET)) for b in branches]
@@ -142,3 +152,17 @@ def test_branches_split_the_paths_of_the_tree_by_first_contact_and_bound_them():
     assert whole * (1 - 1e-5) <= least <= best * (1 + 1e-5)
     with pytest.raises(InputError, match="branches need the 'tree' layout"):
         build_branches(PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(graph_layout="layered")), 1)
+
+
+def test_contact_points_are_localized_by_default_where_branches_are_whole_contact_sequences():
+    auto, never = PushingConfig(), PushingConfig(localize=())
+    assert localized_variables(auto, 2, 2) == ("contact_point",)  # the T: K = 2, depth 2
+    assert localized_variables(auto, 3, 2) == ()  # the box: its branches hold subtrees
+    assert localized_variables(auto, 2, 0) == () and localized_variables(never, 2, 2) == ()
+    assert localized_variables(PushingConfig(localize=["normal_force"]), 3, 2) == ("normal_force",)
+    problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(max_contacts=2))
+    branches = build_branches(problem, 2)
+    assert all(b.localize == ("contact_point",) for b in branches)
+    face = next(name for name in branches[0].relaxations)
+    assert branches[0].relaxations[face].num_psd_blocks == 4  # two knot pairs, two localizing blocks each
+    assert build_mode_graph(problem).localize == ()

@@ -221,11 +221,11 @@ def test_branch_relaxation_bounds_the_plan_and_falls_back_to_the_whole_graph(mon
     assert len(branch_bounds) == 3 + 6 and plan.lower_bound == pytest.approx(min(branch_bounds.values()), rel=1e-12)
     faces = [m.split("_")[1] for m in plan.modes if m.startswith("face_")]
     label = faces[0] if len(faces) == 1 else f"{faces[0]}-{faces[1]}..."
-    assert branch_bounds[label] <= plan.cost
+    assert branch_bounds[label] <= plan.cost * (1 + 1e-5)  # localized (K = 2), the bound can be exact
     assert check_plan(plan.document) == []
     whole = PushingPlanner().plan(PushingProblem(problem.slider, problem.start, problem.goal, config=PushingConfig(max_contacts=2, branch_depth=0)))
     assert whole.stats["branch_bounds"] == {}
-    assert whole.lower_bound * (1 - 1e-5) <= plan.lower_bound <= plan.cost
+    assert whole.lower_bound * (1 - 1e-5) <= plan.lower_bound <= plan.cost * (1 + 1e-5)
 
     def failing(*args, **kwargs):
         raise SolverError("clarabel failed on the GCS relaxation with status NumericalError", "clarabel", "NumericalError")
@@ -271,7 +271,7 @@ def test_ipopt_never_solves_two_programs_at_once(monkeypatch):
 
 def test_path_bound_tightens_the_relaxation_bound_and_is_certified_by_a_restriction():
     from contactplan.gcs import restrict
-    from contactplan.pushing.graph import build_mode_graph
+    from contactplan.pushing.graph import ModeGraph, build_branches
 
     problem = PushingProblem(
         standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=PushingConfig(max_contacts=2, path_bound_max_paths=500)
@@ -286,8 +286,9 @@ def test_path_bound_tightens_the_relaxation_bound_and_is_certified_by_a_restrict
     assert plan.gap == pytest.approx((plan.cost - plan.lower_bound) / plan.lower_bound)
     assert check_plan(plan.document) == []
     # The bound is the restriction of a real path of the graph, solved again from scratch.
-    mg = build_mode_graph(problem)
-    again = restrict(mg.graph, tuple(bounds["best_path"]), problem.config.solver)
+    mg = ModeGraph.forest(build_branches(problem, problem.config.branch_depth))  # the planner's graphs
+    path = tuple(bounds["best_path"])
+    again = restrict(mg.graph_of(path), path, problem.config.solver)
     assert again.cost == pytest.approx(plan.lower_bound, rel=1e-4)
     # Over the limit, the relaxation's bound is kept.
     small = PushingProblem(problem.slider, problem.start, problem.goal, config=PushingConfig(max_contacts=2, path_bound_max_paths=1))
@@ -316,4 +317,6 @@ def test_cli_flags_reach_the_planner_config():
     assert cfg.pose_moments is False and cfg.path_bound_max_paths == 300 and cfg.localize == ("contact_point",)
     assert cfg.branch_depth == 1
     default = _push_config(build_parser().parse_args(base))
-    assert default.pose_moments is True and default.localize == () and default.branch_depth == 2
+    assert default.pose_moments is True and default.localize is None and default.branch_depth == 2
+    never = _push_config(build_parser().parse_args(base + ["--localize", "none"]))
+    assert never.localize == ()

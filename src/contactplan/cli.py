@@ -76,9 +76,10 @@ def _add_push(sub) -> None:
         help="link consecutive modes by the mean slider pose only, not its second moments (looser, faster)",
     )
     p.add_argument(
-        "--localize", nargs="+", choices=LOCALIZABLE, default=None, metavar="VARIABLE",
+        "--localize", nargs="+", choices=LOCALIZABLE + ("none",), default=None, metavar="VARIABLE",
         help="tighten the face modes' SDP with the localizing matrices of these bounded variables "
-        "(contact_point, normal_force; tighter bounds, 3-7x the relaxation time; default none)",
+        "(contact_point, normal_force; tighter bounds, 3-7x the relaxation time; 'none': never; default: the "
+        "contact point where each branch is one contact sequence, e.g. the T)",
     )
     p.add_argument(
         "--branch-depth", type=int, default=None, metavar="N",
@@ -109,7 +110,7 @@ def _push_config(args):
     if args.no_pose_moments:
         kwargs["pose_moments"] = False
     if args.localize:
-        kwargs["localize"] = tuple(args.localize)
+        kwargs["localize"] = () if args.localize == ["none"] else tuple(args.localize)
     if args.branch_depth is not None:
         kwargs["branch_depth"] = args.branch_depth
     return PushingConfig(**kwargs)

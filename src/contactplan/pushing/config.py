@@ -128,8 +128,14 @@ class PushingConfig:
             (benchmarks/results/compare_localize.*): bound +1.8–3.3 % in median per slider
             (up to 13 %), relaxation ×3, end-to-end ×2.1–2.8, mean gap box 18.9 → 15.9 %,
             sugar box 12.9 → 9.9 %, T 14.9 → 11.6 %. ``"normal_force"`` as well: box 0 and
-            1 +6.9 / +4.9 % (contact point alone +6.6 / +3.4 %) at 6.5 times. Off by
-            default (the box's 5 s budget).
+            1 +6.9 / +4.9 % (contact point alone +6.6 / +3.4 %) at 6.5 times. ``None``
+            (default): ``("contact_point",)`` where the tree is relaxed in branches that are
+            each one contact sequence (``branch_depth`` ≥ ``max_contacts``: the T, K = 2),
+            else none (:func:`~contactplan.pushing.graph.localized_variables`). Each branch
+            is then a short chain of modes, and localized its SDP is nearly exact: on T 100–112
+            the gap fell from 0.3–40 % to 0.0 % on 6 of 13 and under 10 % on 12, at 7–12 s
+            of relaxation (2.6–3.4 s without). Where the branches hold subtrees (the box,
+            K = 3) it costs 2–3 times the relaxation time, over the box's 5 s budget.
         branch_depth: (``"tree"`` only) N ≥ 1: relax the tree as one graph per sequence of
             its first N contacts (:func:`~contactplan.pushing.graph.build_branches`);
             the lower bound is the least of the branches' bounds, at least the whole
@@ -186,7 +192,7 @@ class PushingConfig:
     integration: str = "euler"
     relaxation: RelaxationOptions = field(default_factory=RelaxationOptions)
     pose_moments: bool = True
-    localize: tuple[str, ...] = ()
+    localize: tuple[str, ...] | None = None
     branch_depth: int = 2
     relaxation_threads: int = 2
     solver: SolverChoice = field(default_factory=SolverChoice)
@@ -212,13 +218,14 @@ class PushingConfig:
             raise InputError(
                 f"PushingConfig.graph_layout must be one of tree, layered, exits, regions; got {self.graph_layout!r}."
             )
-        localize = tuple(self.localize)
-        unknown = [k for k in localize if k not in LOCALIZABLE]
-        if unknown or len(set(localize)) != len(localize):
-            raise InputError(
-                f"PushingConfig.localize must name distinct variables among {', '.join(LOCALIZABLE)}; got {self.localize!r}."
-            )
-        object.__setattr__(self, "localize", localize)
+        if self.localize is not None:
+            localize = tuple(self.localize)
+            unknown = [k for k in localize if k not in LOCALIZABLE]
+            if unknown or len(set(localize)) != len(localize):
+                raise InputError(
+                    f"PushingConfig.localize must name distinct variables among {', '.join(LOCALIZABLE)}; got {self.localize!r}."
+                )
+            object.__setattr__(self, "localize", localize)
         if not isinstance(self.num_paths, int) or self.num_paths < 1:
             raise InputError(f"PushingConfig.num_paths must be an integer ≥ 1; got {self.num_paths!r}.")
         _positive(

@@ -74,6 +74,7 @@ class ModeGraph:
         regions: collision-free regions (non-dimensional).
         build_time_s: time spent building and relaxing.
         max_contacts: contacts a path may make (``"tree"`` and ``"layered"``).
+        localize: the face-mode variables localized (:func:`localized_variables`).
         branch: in a branch of the tree (:func:`build_branches`), the faces every
             path's contact sequence starts with, and whether it is exactly that.
         branches: the branches of a :meth:`forest`.
@@ -85,6 +86,7 @@ class ModeGraph:
     regions: list[Region] = field(default_factory=list)
     build_time_s: float = 0.0
     max_contacts: int = 0
+    localize: tuple[str, ...] = ()
     branch: tuple[tuple[int, ...], bool] | None = None
     branches: list[ModeGraph] = field(default_factory=list)
 
@@ -92,7 +94,8 @@ class ModeGraph:
     def forest(cls, branches: list[ModeGraph]) -> ModeGraph:
         """The branches of one tree as one mode graph: their modes and relaxations (the
         same objects wherever a name recurs); a path is restricted in its own branch."""
-        mg = cls(graph=None, regions=branches[0].regions, max_contacts=branches[0].max_contacts, branches=list(branches))
+        first = branches[0]
+        mg = cls(graph=None, regions=first.regions, max_contacts=first.max_contacts, localize=first.localize, branches=list(branches))
         for b in branches:
             mg.modes.update(b.modes)
             mg.relaxations.update(b.relaxations)
@@ -199,6 +202,7 @@ class _Builder:
         self.faces = [m for m in face_modes(problem) if m.face in self.region_of_face]
         self._relaxed: dict[tuple[int, bool, bool], tuple[FaceContactMode, object, VertexProgram]] = {}
         self._free: dict[tuple[int, str | None], tuple[NonCollisionMode, VertexProgram]] = {}
+        self.localize: tuple[str, ...] = ()
         self.start_equals_goal = bool(np.allclose(src[:4], tgt[:4], atol=1e-9))
         self.start_regions = [k for k, r in enumerate(self.regions) if r.contains(src[4:])]
         self.goal_regions = [k for k, r in enumerate(self.regions) if r.contains(tgt[4:])]
@@ -246,7 +250,7 @@ class _Builder:
             prog = MathematicalProgram()
             variables = mode.add_to(prog, redundant=True)
             relaxation = relax(prog, mode.groups(variables), self.cfg.relaxation)
-            for kind in self.cfg.localize:
+            for kind in self.localize:
                 for variable, bounds in mode.localizable(variables)[kind]:
                     localize_bounded(relaxation, variable, *bounds)
             ports = mode.ports(variables)
@@ -441,12 +445,23 @@ def contact_budget(config, num_faces: int) -> int:
     return max(fitting, default=1)
 
 
+def localized_variables(config, contacts: int, depth: int) -> tuple[str, ...]:
+    """The face-mode variables whose localizing matrices are added: ``config.localize``,
+    or where that is None, the contact point when the tree is relaxed in branches of whole
+    contact sequences (``depth`` ≥ ``contacts``), and nothing otherwise (see
+    :class:`~contactplan.pushing.config.PushingConfig`)."""
+    if config.localize is not None:
+        return config.localize
+    return ("contact_point",) if config.graph_layout == "tree" and depth >= contacts else ()
+
+
 def build_mode_graph(problem: PushingProblem) -> ModeGraph:
     """Build and relax every mode, then wire the graph (see module docstring)."""
     start_time = time.perf_counter()
     builder = _Builder(problem)
     layout = problem.config.graph_layout
     count = contact_budget(problem.config, len(builder.faces))
+    builder.localize = localized_variables(problem.config, count, 0)
     if layout == "layered":
         # The k-th contact is either followed by another one ("going", k < K) or is the
         # last one ("final": it ends at the goal pose); the first starts at the start pose.
@@ -497,6 +512,7 @@ def build_branches(problem: PushingProblem, depth: int) -> list[ModeGraph]:
     start_time = time.perf_counter()
     builder = _Builder(problem)
     count = contact_budget(problem.config, len(builder.faces))
+    builder.localize = localized_variables(problem.config, count, depth)
     branches = []
     for prefix, exact in _branch_sequences([f.face for f in builder.faces], min(depth, count)):
         if branches:
@@ -524,4 +540,5 @@ def _branch_sequences(faces: list[int], depth: int) -> list[tuple[tuple[int, ...
 def _finish(builder: _Builder, count: int) -> ModeGraph:
     mg = builder.mg
     mg.max_contacts = count if builder.cfg.graph_layout in ("tree", "layered") else 0
+    mg.localize = builder.localize
     return mg

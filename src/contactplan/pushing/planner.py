@@ -138,6 +138,7 @@ class PushingPlanner:
             "nlp_status": polished.status,
             "candidates": attempts,
             "problem_size": mg.size,
+            "localize": list(mg.localize),
             "tightness": _tightness(mg, candidate),
             "config": asdict(cfg),
         }
