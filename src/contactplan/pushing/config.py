@@ -132,10 +132,11 @@ class PushingConfig:
             (default): ``("contact_point",)`` where the tree is relaxed in branches that are
             each one contact sequence (``branch_depth`` ≥ ``max_contacts``: the T, K = 2),
             else none (:func:`~contactplan.pushing.graph.localized_variables`). Each branch
-            is then a short chain of modes, and localized its SDP is nearly exact: on T 100–112
-            the gap fell from 0.3–40 % to 0.0 % on 6 of 13 and under 10 % on 12, at 7–12 s
-            of relaxation (2.6–3.4 s without). Where the branches hold subtrees (the box,
-            K = 3) it costs 2–3 times the relaxation time, over the box's 5 s budget.
+            is then a short chain of modes, and localized its SDP is nearly exact: on the 20
+            public T instances the mean gap fell from 11.9 % to 5.6 % (0.0 % on 6, under 10 %
+            on 16), the relaxation took 8.0 s in median instead of 2.6 s. Where the branches
+            hold subtrees (the box, K = 3) it costs 2–3 times the relaxation time (box 0–4:
+            3.7–5.5 s against 1.8 s), over the box's 5 s budget.
         branch_depth: (``"tree"`` only) N ≥ 1: relax the tree as one graph per sequence of
             its first N contacts (:func:`~contactplan.pushing.graph.build_branches`);
             the lower bound is the least of the branches' bounds, at least the whole
