@@ -7,7 +7,8 @@ attached to the vertex, so Drake applies the perspective transform to all of the
 Vertices placing the same program object share its parsed form (set, bindings; the same
 ``VertexProgram`` also its ports as affine maps), and each edge equates its two ports with one linear-equality binding: on the
 box's tree (283 vertices, 370 edges) this builds the graph 2.3 times faster than parsing
-every vertex and adding one symbolic formula per port entry.
+every vertex and adding one symbolic formula per port entry. Graphs built from the same
+programs (the branches of a tree) can share one :class:`ProgramCache`.
 """
 
 from __future__ import annotations
@@ -82,6 +83,16 @@ class _Template:
     costs: list
 
 
+@dataclass
+class ProgramCache:
+    """Parsed programs that several :class:`ConvexGraph` objects may share (e.g. the
+    branches of one tree): templates by (program, on_out_edges), port maps by
+    ``VertexProgram``; each entry holds its key object, so ids stay unique."""
+
+    templates: dict[tuple[int, bool], _Template] = field(default_factory=dict)
+    port_maps: dict[int, tuple[VertexProgram, dict]] = field(default_factory=dict)
+
+
 _CONIC = (
     "positive_semidefinite_constraints",
     "linear_matrix_inequality_constraints",
@@ -100,15 +111,14 @@ class ConvexGraph:
     which tightens the lower bound.
     """
 
-    def __init__(self, costs_on_edges: bool = True) -> None:
+    def __init__(self, costs_on_edges: bool = True, cache: ProgramCache | None = None) -> None:
         from pydrake.geometry.optimization import GraphOfConvexSets
 
         self.gcs = GraphOfConvexSets()
         self.costs_on_edges = costs_on_edges
         self._costs: dict[str, list] = {}
         self._on_out_edges: dict[str, tuple[list, list]] = {}
-        self._templates: dict[tuple[int, bool], _Template] = {}
-        self._port_maps: dict[int, tuple[VertexProgram, dict]] = {}
+        self._cache = cache if cache is not None else ProgramCache()
         self.vertices: dict[str, object] = {}
         self.programs: dict[str, VertexProgram] = {}
         self.edges: dict[tuple[str, str], object] = {}
@@ -159,7 +169,7 @@ class ConvexGraph:
         from pydrake.geometry.optimization import HPolyhedron
 
         key = (id(vp.program), on_out_edges)  # the template holds the program: ids stay unique
-        template = self._templates.get(key)
+        template = self._cache.templates.get(key)
         if template is not None:
             return template
         prog = vp.program
@@ -170,15 +180,15 @@ class ConvexGraph:
             constraints += [(binding.evaluator(), index(binding.variables())) for binding in getattr(prog, getter)()]
         costs = [(binding.evaluator(), index(binding.variables())) for binding in prog.GetAllCosts()]
         template = _Template(prog, HPolyhedron(A, b), constraints, costs)
-        self._templates[key] = template
+        self._cache.templates[key] = template
         return template
 
     def _affine_ports(self, vp: VertexProgram) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """The ports of ``vp`` as affine maps (M, m) of x, once per ``VertexProgram``."""
-        cached = self._port_maps.get(id(vp))  # the cache holds vp: ids stay unique
+        cached = self._cache.port_maps.get(id(vp))  # the cache holds vp: ids stay unique
         if cached is None:
             cached = (vp, {port: _affine_map(vp.program, exprs) for port, exprs in vp.ports.items()})
-            self._port_maps[id(vp)] = cached
+            self._cache.port_maps[id(vp)] = cached
         return cached[1]
 
     def add_edge(self, u: str, v: str, port_u: str = "last", port_v: str = "first") -> None:

@@ -50,7 +50,7 @@ from itertools import combinations
 import numpy as np
 
 from contactplan.errors import InputError
-from contactplan.gcs.graph import ConvexGraph, VertexProgram
+from contactplan.gcs.graph import ConvexGraph, ProgramCache, VertexProgram
 from contactplan.pushing.modes import FaceContactMode, NonCollisionMode, pose_moments
 from contactplan.pushing.problem import PushingProblem
 from contactplan.pushing.regions import Region, collision_free_regions, contact_range, region_adjacency
@@ -198,6 +198,7 @@ class _Builder:
         src = problem.port_value(problem.start, problem.pusher_start)
         tgt = problem.port_value(problem.goal, problem.pusher_goal)
         self.ports = {"start": src, "goal": tgt}
+        self._cache = ProgramCache()
         self.new_graph()
         self.faces = [m for m in face_modes(problem) if m.face in self.region_of_face]
         self._relaxed: dict[tuple[int, bool, bool], tuple[FaceContactMode, object, VertexProgram]] = {}
@@ -220,7 +221,7 @@ class _Builder:
     def new_graph(self) -> None:
         """Start an empty graph holding the source and the target (the modes' relaxed
         programs stay cached: graphs of one builder share them)."""
-        self.mg = ModeGraph(graph=ConvexGraph(), regions=self.regions)
+        self.mg = ModeGraph(graph=ConvexGraph(cache=self._cache), regions=self.regions)
         for name, port in ((SOURCE, "start"), (TARGET, "goal")):
             value = self.ports[port]
             if self.cfg.pose_moments:
