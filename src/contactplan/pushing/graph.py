@@ -185,9 +185,10 @@ def face_modes(problem: PushingProblem) -> list[FaceContactMode]:
 
 
 class _Builder:
-    """Adds modes to a :class:`ModeGraph` and wires it."""
+    """Adds modes to a :class:`ModeGraph` and wires it; ``depth``: the branch depth the
+    graphs are cut at (0: the whole graph), which decides what is localized."""
 
-    def __init__(self, problem: PushingProblem) -> None:
+    def __init__(self, problem: PushingProblem, depth: int = 0) -> None:
         cfg, rho = problem.config, problem.rho
         self.problem, self.cfg = problem, cfg
         self.half_ws = 0.5 * cfg.workspace_m / rho
@@ -203,7 +204,8 @@ class _Builder:
         self.faces = [m for m in face_modes(problem) if m.face in self.region_of_face]
         self._relaxed: dict[tuple[int, bool, bool], tuple[FaceContactMode, object, VertexProgram]] = {}
         self._free: dict[tuple[int, str | None], tuple[NonCollisionMode, VertexProgram]] = {}
-        self.localize: tuple[str, ...] = ()
+        self.count = contact_budget(cfg, len(self.faces))
+        self.localize = localized_variables(cfg, self.count, depth)
         self.start_equals_goal = bool(np.allclose(src[:4], tgt[:4], atol=1e-9))
         self.start_regions = [k for k, r in enumerate(self.regions) if r.contains(src[4:])]
         self.goal_regions = [k for k, r in enumerate(self.regions) if r.contains(tgt[4:])]
@@ -460,9 +462,7 @@ def build_mode_graph(problem: PushingProblem) -> ModeGraph:
     """Build and relax every mode, then wire the graph (see module docstring)."""
     start_time = time.perf_counter()
     builder = _Builder(problem)
-    layout = problem.config.graph_layout
-    count = contact_budget(problem.config, len(builder.faces))
-    builder.localize = localized_variables(problem.config, count, 0)
+    layout, count = problem.config.graph_layout, builder.count
     if layout == "layered":
         # The k-th contact is either followed by another one ("going", k < K) or is the
         # last one ("final": it ends at the goal pose); the first starts at the start pose.
@@ -511,9 +511,8 @@ def build_branches(problem: PushingProblem, depth: int) -> list[ModeGraph]:
     if depth < 1:
         raise InputError(f"branches split by at least one contact; got depth {depth}.")
     start_time = time.perf_counter()
-    builder = _Builder(problem)
-    count = contact_budget(problem.config, len(builder.faces))
-    builder.localize = localized_variables(problem.config, count, depth)
+    builder = _Builder(problem, depth)
+    count = builder.count
     branches = []
     for prefix, exact in _branch_sequences([f.face for f in builder.faces], min(depth, count)):
         if branches:
