@@ -103,7 +103,7 @@ def test_pose_moments_raise_the_bound_and_still_certify_the_plan():
     plan = PushingPlanner().plan(problem)
     assert check_plan(plan.document) == []
     assert plan.lower_bound >= bounds[True] * (1 - 1e-5)  # the planner's branches bound at least as high
-    assert plan.lower_bound <= plan.stats["restriction_cost"] + 1e-6 <= plan.cost + 2e-6
+    assert plan.lower_bound <= plan.cost + 1e-6 and plan.stats["restriction_cost"] <= plan.cost + 2e-6
 
 
 def test_localized_contact_points_raise_the_bound_and_still_certify_the_plan():
@@ -123,7 +123,7 @@ def test_localized_contact_points_raise_the_bound_and_still_certify_the_plan():
     plan = PushingPlanner().plan(problem)
     assert check_plan(plan.document) == []
     assert plan.lower_bound >= bounds[("contact_point",)] * (1 - 1e-5)  # the planner's branches bound at least as high
-    assert plan.lower_bound <= plan.stats["restriction_cost"] + 1e-6 <= plan.cost + 2e-6
+    assert plan.lower_bound <= plan.cost + 1e-6 and plan.stats["restriction_cost"] <= plan.cost + 2e-6
 
 
 def test_branches_split_the_paths_of_the_tree_by_first_contact_and_bound_them():
@@ -154,15 +154,17 @@ def test_branches_split_the_paths_of_the_tree_by_first_contact_and_bound_them():
         build_branches(PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(graph_layout="layered")), 1)
 
 
-def test_contact_points_are_localized_by_default_where_branches_are_whole_contact_sequences():
+def test_contact_points_are_localized_by_default_where_the_tree_is_relaxed_in_branches():
     auto, never = PushingConfig(), PushingConfig(localize=())
-    assert localized_variables(auto, 2, 2) == ("contact_point",)  # the T: K = 2, depth 2
-    assert localized_variables(auto, 3, 2) == ()  # the box: its branches hold subtrees
-    assert localized_variables(auto, 2, 0) == () and localized_variables(never, 2, 2) == ()
-    assert localized_variables(PushingConfig(localize=["normal_force"]), 3, 2) == ("normal_force",)
+    assert localized_variables(auto, 2) == ("contact_point",) and localized_variables(auto, 1) == ("contact_point",)
+    assert localized_variables(auto, 0) == () and localized_variables(never, 2) == ()
+    assert localized_variables(PushingConfig(graph_layout="layered"), 2) == ()
+    assert localized_variables(PushingConfig(localize=["normal_force"]), 2) == ("normal_force",)
     problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(max_contacts=2))
     branches = build_branches(problem, 2)
     assert all(b.localize == ("contact_point",) for b in branches)
     face = next(name for name in branches[0].relaxations)
     assert branches[0].relaxations[face].num_psd_blocks == 4  # two knot pairs, two localizing blocks each
+    plain = build_branches(problem, 2, localize=())
+    assert plain[0].localize == () and plain[0].relaxations[face].num_psd_blocks == 2
     assert build_mode_graph(problem).localize == ()

@@ -35,7 +35,8 @@ def test_box_plan_passes_the_checker(box_plan):
 
 def test_bounds_are_ordered_and_the_gap_is_a_fraction(box_plan):
     lb, restriction, cost = box_plan.lower_bound, box_plan.stats["restriction_cost"], box_plan.cost
-    assert 0 < lb <= restriction + 1e-6 <= cost + 2e-6
+    # The restriction is the plain SDP's on the path, the bound may be a localized branch's.
+    assert 0 < lb <= cost + 1e-6 and restriction <= cost + 2e-6
     assert box_plan.gap == pytest.approx((cost - lb) / lb)
     times = box_plan.stats["times"]
     assert times["total"] >= times["build"] + times["relax"] + times["round"] - 1e-6
@@ -235,6 +236,33 @@ def test_branch_relaxation_bounds_the_plan_and_falls_back_to_the_whole_graph(mon
     assert fallback.stats["branch_bounds"] == {} and fallback.lower_bound == pytest.approx(whole.lower_bound, rel=1e-6)
 
 
+def test_lazy_localizing_gives_the_bound_of_localizing_every_branch(monkeypatch):
+    import contactplan.pushing.branch_bounds as branch_bounds
+
+    def plan_with(**options):
+        config = PushingConfig(max_contacts=2, **options)
+        return PushingPlanner().plan(PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=config))
+
+    lazy, every, plain = plan_with(), plan_with(localize_lazily=False), plan_with(localize=())
+    assert lazy.lower_bound == pytest.approx(every.lower_bound, rel=1e-5)
+    assert lazy.lower_bound >= plain.lower_bound * (1 + 1e-3)  # localizing raises this bound
+    assert lazy.stats["localize"]["variables"] == ["contact_point"]
+    assert 1 <= len(lazy.stats["localize"]["branches"]) < len(every.stats["localize"]["branches"]) == 9
+    assert plain.stats["localize"] == {"variables": [], "branches": []}
+    for label, bound in lazy.stats["branch_bounds"].items():  # a localized bound only rises
+        assert bound >= plain.stats["branch_bounds"][label] * (1 - 1e-5)
+        assert bound <= every.stats["branch_bounds"][label] * (1 + 1e-5)
+    assert check_plan(lazy.document) == []
+
+    def failing(*args, **kwargs):
+        raise SolverError("clarabel failed on the GCS relaxation with status NumericalError", "clarabel", "NumericalError")
+
+    monkeypatch.setattr(branch_bounds, "solve_relaxations", failing)  # the plain bounds stay, and certify
+    kept = plan_with()
+    assert kept.lower_bound == pytest.approx(plain.lower_bound, rel=1e-6) and kept.stats["localize"]["branches"] == []
+    assert check_plan(kept.document) == []
+
+
 def test_parallel_rounding_gives_the_serial_plan():
     from contactplan.pushing.config import PushingConfig
 
@@ -282,14 +310,17 @@ def test_path_bound_tightens_the_relaxation_bound_and_is_certified_by_a_restrict
     # Equal up to the solvers' relative tolerance where the branch relaxation is exact.
     assert bounds["relaxation"] <= bounds["paths"] * (1 + 1e-5) + 1e-6
     assert plan.lower_bound == max(bounds["relaxation"], bounds["paths"])
-    assert plan.lower_bound <= plan.stats["restriction_cost"] * (1 + 1e-5) + 1e-6
+    assert bounds["paths"] <= plan.cost * (1 + 1e-5) and plan.stats["restriction_cost"] <= plan.cost * (1 + 1e-5) + 2e-6
     assert plan.gap == pytest.approx((plan.cost - plan.lower_bound) / plan.lower_bound)
     assert check_plan(plan.document) == []
     # The bound is the restriction of a real path of the graph, solved again from scratch.
-    mg = ModeGraph.forest(build_branches(problem, problem.config.branch_depth))  # the planner's graphs
+    # Here the best path lies in a localized branch (the least relaxation bound was there).
+    mg = ModeGraph.forest(build_branches(problem, problem.config.branch_depth))  # every branch localized
     path = tuple(bounds["best_path"])
+    faces = [m.split("_")[1] for m in path if m.startswith("face_")]
+    assert (faces[0] if len(faces) == 1 else f"{faces[0]}-{faces[1]}...") in plan.stats["localize"]["branches"]
     again = restrict(mg.graph_of(path), path, problem.config.solver)
-    assert again.cost == pytest.approx(plan.lower_bound, rel=1e-4)
+    assert again.cost == pytest.approx(bounds["paths"], rel=1e-4)
     # Over the limit, the relaxation's bound is kept.
     small = PushingProblem(problem.slider, problem.start, problem.goal, config=PushingConfig(max_contacts=2, path_bound_max_paths=1))
     kept = PushingPlanner().plan(small)

@@ -129,14 +129,15 @@ class PushingConfig:
             (up to 13 %), relaxation ×3, end-to-end ×2.1–2.8, mean gap box 18.9 → 15.9 %,
             sugar box 12.9 → 9.9 %, T 14.9 → 11.6 %. ``"normal_force"`` as well: box 0 and
             1 +6.9 / +4.9 % (contact point alone +6.6 / +3.4 %) at 6.5 times. ``None``
-            (default): ``("contact_point",)`` where the tree is relaxed in branches that are
-            each one contact sequence (``branch_depth`` ≥ ``max_contacts``: the T, K = 2),
-            else none (:func:`~contactplan.pushing.graph.localized_variables`). Each branch
-            is then a short chain of modes, and localized its SDP is nearly exact: on the 20
-            public T instances the mean gap fell from 11.9 % to 5.6 % (0.0 % on 6, under 10 %
-            on 16), the relaxation took 8.0 s in median instead of 2.6 s. Where the branches
-            hold subtrees (the box, K = 3) it costs 2–3 times the relaxation time (box 0–4:
-            3.7–5.5 s against 1.8 s), over the box's 5 s budget.
+            (default): ``("contact_point",)`` where the tree is relaxed in branches
+            (``branch_depth`` ≥ 1), else none (:func:`~contactplan.pushing.graph.localized_variables`).
+        localize_lazily: where the tree is relaxed in branches, solve them without
+            localizing first and then localize only those holding the least bound, until
+            it is a localized one (:mod:`contactplan.pushing.branch_bounds`). The bound is
+            the one of localizing every branch (each branch's bound only rises), at the
+            cost of the 1–2 branches (box) whose plain bound lies below it. False:
+            localize every branch up front (the T: mean gap 11.9 → 5.6 %, relaxation 2.6
+            → 8.0 s in median, benchmarks/RESULTS.md).
         branch_depth: (``"tree"`` only) N ≥ 1: relax the tree as one graph per sequence of
             its first N contacts (:func:`~contactplan.pushing.graph.build_branches`);
             the lower bound is the least of the branches' bounds, at least the whole
@@ -194,6 +195,7 @@ class PushingConfig:
     relaxation: RelaxationOptions = field(default_factory=RelaxationOptions)
     pose_moments: bool = True
     localize: tuple[str, ...] | None = None
+    localize_lazily: bool = True
     branch_depth: int = 2
     relaxation_threads: int = 2
     solver: SolverChoice = field(default_factory=SolverChoice)

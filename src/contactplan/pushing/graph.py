@@ -186,9 +186,10 @@ def face_modes(problem: PushingProblem) -> list[FaceContactMode]:
 
 class _Builder:
     """Adds modes to a :class:`ModeGraph` and wires it; ``depth``: the branch depth the
-    graphs are cut at (0: the whole graph), which decides what is localized."""
+    graphs are cut at (0: the whole graph), which decides what is localized unless
+    ``localize`` names it."""
 
-    def __init__(self, problem: PushingProblem, depth: int = 0) -> None:
+    def __init__(self, problem: PushingProblem, depth: int = 0, localize: tuple[str, ...] | None = None) -> None:
         cfg, rho = problem.config, problem.rho
         self.problem, self.cfg = problem, cfg
         self.half_ws = 0.5 * cfg.workspace_m / rho
@@ -205,7 +206,7 @@ class _Builder:
         self._relaxed: dict[tuple[int, bool, bool], tuple[FaceContactMode, object, VertexProgram]] = {}
         self._free: dict[tuple[int, str | None], tuple[NonCollisionMode, VertexProgram]] = {}
         self.count = contact_budget(cfg, len(self.faces))
-        self.localize = localized_variables(cfg, self.count, depth)
+        self.localize = localized_variables(cfg, depth) if localize is None else tuple(localize)
         self.start_equals_goal = bool(np.allclose(src[:4], tgt[:4], atol=1e-9))
         self.start_regions = [k for k, r in enumerate(self.regions) if r.contains(src[4:])]
         self.goal_regions = [k for k, r in enumerate(self.regions) if r.contains(tgt[4:])]
@@ -448,14 +449,14 @@ def contact_budget(config, num_faces: int) -> int:
     return max(fitting, default=1)
 
 
-def localized_variables(config, contacts: int, depth: int) -> tuple[str, ...]:
+def localized_variables(config, depth: int) -> tuple[str, ...]:
     """The face-mode variables whose localizing matrices are added: ``config.localize``,
-    or where that is None, the contact point when the tree is relaxed in branches of whole
-    contact sequences (``depth`` ≥ ``contacts``), and nothing otherwise (see
+    or where that is None, the contact point when the tree is relaxed in branches
+    (``depth`` ≥ 1), and nothing otherwise (see
     :class:`~contactplan.pushing.config.PushingConfig`)."""
     if config.localize is not None:
         return config.localize
-    return ("contact_point",) if config.graph_layout == "tree" and depth >= contacts else ()
+    return ("contact_point",) if config.graph_layout == "tree" and depth >= 1 else ()
 
 
 def build_mode_graph(problem: PushingProblem) -> ModeGraph:
@@ -487,12 +488,13 @@ def build_mode_graph(problem: PushingProblem) -> ModeGraph:
     return mg
 
 
-def build_branches(problem: PushingProblem, depth: int) -> list[ModeGraph]:
+def build_branches(problem: PushingProblem, depth: int, localize: tuple[str, ...] | None = None) -> list[ModeGraph]:
     """The ``"tree"`` split by its first ``depth`` contacts (at most ``max_contacts``): one
     graph per contact sequence h of length ``depth`` holding the paths that start with h,
     and one per shorter sequence holding exactly the paths that make those contacts. The
     branches share no vertex but the source and the target (each has its own copy of the
-    routes it needs), and they share the modes' relaxed programs.
+    routes it needs), and they share the modes' relaxed programs. ``localize``: the
+    localized face-mode variables (None: :func:`localized_variables`).
 
     Every path of the tree lies in exactly one branch, so min_b L_b over the branches'
     relaxation bounds L_b is a lower bound on every plan. It is at least the whole tree's
@@ -506,25 +508,48 @@ def build_branches(problem: PushingProblem, depth: int) -> list[ModeGraph]:
     Raises:
         InputError: the layout is not ``"tree"``, or ``depth`` < 1.
     """
-    if problem.config.graph_layout != "tree":
-        raise InputError(f"branches need the 'tree' layout; got {problem.config.graph_layout!r}.")
-    if depth < 1:
-        raise InputError(f"branches split by at least one contact; got depth {depth}.")
     start_time = time.perf_counter()
-    builder = _Builder(problem, depth)
-    count = builder.count
-    branches = []
-    for prefix, exact in _branch_sequences([f.face for f in builder.faces], min(depth, count)):
-        if branches:
-            builder.new_graph()
-        builder.wire_tree(count, prefix, exact)
-        branches.append(_finish(builder, count))
-        branches[-1].branch = (prefix, exact)
+    builder = BranchBuilder(problem, depth, localize)
+    branches = [builder.build(prefix, exact) for prefix, exact in builder.sequences]
     elapsed = time.perf_counter() - start_time
     for b in branches:
         b.build_time_s = elapsed / len(branches)
     log.info("%d branches built (%d vertices) in %.2f s", len(branches), sum(b.size["vertices"] for b in branches), elapsed)
     return branches
+
+
+class BranchBuilder:
+    """Builds the branches of one tree (:func:`build_branches`) one at a time, on demand;
+    the branches it builds share the modes' relaxed programs.
+
+    Attributes:
+        sequences: (contact sequence h, exact) of every branch, in a fixed order.
+        localize: the localized face-mode variables.
+
+    Raises:
+        InputError: the layout is not ``"tree"``, or ``depth`` < 1.
+    """
+
+    def __init__(self, problem: PushingProblem, depth: int, localize: tuple[str, ...] | None = None) -> None:
+        if problem.config.graph_layout != "tree":
+            raise InputError(f"branches need the 'tree' layout; got {problem.config.graph_layout!r}.")
+        if depth < 1:
+            raise InputError(f"branches split by at least one contact; got depth {depth}.")
+        self._builder = _Builder(problem, depth, localize)
+        self._fresh = True
+        self.localize = self._builder.localize
+        self.sequences = _branch_sequences([f.face for f in self._builder.faces], min(depth, self._builder.count))
+
+    def build(self, prefix: tuple[int, ...], exact: bool) -> ModeGraph:
+        """The branch of the paths whose contacts start with ``prefix`` (are exactly it)."""
+        builder = self._builder
+        if not self._fresh:
+            builder.new_graph()
+        self._fresh = False
+        builder.wire_tree(builder.count, prefix, exact)
+        branch = _finish(builder, builder.count)
+        branch.branch = (prefix, exact)
+        return branch
 
 
 def _branch_sequences(faces: list[int], depth: int) -> list[tuple[tuple[int, ...], bool]]:

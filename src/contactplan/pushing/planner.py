@@ -35,6 +35,7 @@ from contactplan.gcs.shortest_path import (
     solve_relaxations,
 )
 from contactplan.pushing.checker import check_plan
+from contactplan.pushing.branch_bounds import localize_least
 from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_branches, build_mode_graph
 from contactplan.pushing.plan import Plan, physical_knots, problem_header
 from contactplan.pushing.problem import PushingProblem
@@ -82,11 +83,14 @@ class PushingPlanner:
         t0 = time.perf_counter()
         log.info("[1/3] building the mode graph for slider %r", problem.slider.name)
         branched = cfg.branch_depth > 0 and cfg.graph_layout == "tree"
-        mg = ModeGraph.forest(build_branches(problem, cfg.branch_depth)) if branched else build_mode_graph(problem)
+        if branched:
+            mg = ModeGraph.forest(build_branches(problem, cfg.branch_depth, localize=() if cfg.localize_lazily else None))
+        else:
+            mg = build_mode_graph(problem)
         t_build = time.perf_counter() - t0
 
         log.info("[2/3] solving the GCS relaxation (%d vertices, %d edges%s)", mg.size["vertices"], mg.size["edges"], f", {len(mg.branches)} branches" if branched else "")
-        mg, relaxed, sources, branch_bounds = self._relax(problem, mg)
+        mg, relaxed, sources, branch_bounds, localize = self._relax(problem, mg)
         t_relax = time.perf_counter() - t0 - t_build
 
         attempts: list[dict] = []
@@ -125,7 +129,7 @@ class PushingPlanner:
                 status="rounding_failed",
             )
         candidate, polished, document = best
-        bounds = self._bounds(problem, mg, relaxed.lower_bound, attempts, document)
+        bounds = self._bounds(problem, mg, [graph for graph, _ in sources], relaxed.lower_bound, attempts, document)
         t_bound = time.perf_counter() - t0 - t_build - t_relax - t_round
         document["stats"] = {
             "times": {"build": t_build, "relax": t_relax, "round": t_round, "bound": t_bound, "total": time.perf_counter() - t0},
@@ -138,7 +142,7 @@ class PushingPlanner:
             "nlp_status": polished.status,
             "candidates": attempts,
             "problem_size": mg.size,
-            "localize": list(mg.localize),
+            "localize": localize,
             "tightness": _tightness(mg, candidate),
             "config": asdict(cfg),
         }
@@ -153,18 +157,20 @@ class PushingPlanner:
         return plan
 
     @staticmethod
-    def _bounds(problem, mg, relaxation_bound: float, attempts: list[dict], document: dict) -> dict:
+    def _bounds(problem, mg, graphs, relaxation_bound: float, attempts: list[dict], document: dict) -> dict:
         """Lower bounds of the plan; with ``path_bound_max_paths`` the path bound replaces
         the relaxation's in ``document`` (lower_bound, gap) when the graph is small enough.
 
-        Restrictions solved while rounding are reused; the larger of the two bounds is
+        ``graphs``: those the bound came from, holding every feasible path (a localized
+        branch's copy where it was localized). Restrictions solved while rounding (in the
+        plain branches) are reused for the plain ones; the larger of the two bounds is
         kept (both are valid; they differ by solver tolerance where they should agree).
         """
         cfg = problem.config
         bounds: dict = {"relaxation": relaxation_bound, "paths": None}
         if not cfg.path_bound_max_paths:
             return bounds
-        paths = sum(count_paths(graph, SOURCE, TARGET) for graph in mg.graphs)
+        paths = sum(count_paths(graph, SOURCE, TARGET) for graph in graphs)
         bounds["path_count"] = paths
         if paths > cfg.path_bound_max_paths:
             log.info("[bound] %d paths > path_bound_max_paths = %d, keeping the relaxation's bound", paths, cfg.path_bound_max_paths)
@@ -175,7 +181,11 @@ class PushingPlanner:
             if cost is not None:
                 known[tuple(attempt["path"])] = cost
         log.info("[bound] convex restrictions of the %d paths (%d solved while rounding)", paths, len(known))
-        parts = [path_bound(graph, SOURCE, TARGET, cfg.solver, known=known, fallback=relaxation_bound) for graph in mg.graphs]
+        plain = {id(graph) for graph in mg.graphs}
+        parts = [
+            path_bound(graph, SOURCE, TARGET, cfg.solver, known=known if id(graph) in plain else {}, fallback=relaxation_bound)
+            for graph in graphs
+        ]
         least = min(parts, key=lambda r: r.lower_bound)  # every path lies in one graph
         result = replace(
             least,
@@ -211,8 +221,12 @@ class PushingPlanner:
 
         Returns (the mode graph to round on, the relaxed solution holding the bound and
         status, [(graph, solution)] to draw paths from in this order, {branch label:
-        bound}). The bound of the branches is the least of theirs (the paths of the tree
-        split among them); infeasible branches hold no path. If a branch fails
+        bound}, {"variables": localized variables, "branches": labels of the localized
+        branches}). The bound of the branches is the least of theirs (the paths of the
+        tree split among them); infeasible branches hold no path. With
+        ``localize_lazily`` the branches holding the least bound are then localized
+        (:func:`~contactplan.pushing.branch_bounds.localize_least`); paths are drawn from
+        their localized flows and restricted in the plain branch. If a branch fails
         numerically, the whole tree is built and relaxed instead.
 
         Raises:
@@ -227,17 +241,22 @@ class PushingPlanner:
                 log.warning("a branch failed (%s): relaxing the whole tree", exc)
                 mg = build_mode_graph(problem)
             else:
+                if all(s is None for s in solutions):
+                    raise InfeasibleProblemError("the GCS relaxation is infeasible in every branch: the goal cannot be reached", status="infeasible")
+                graphs, localized = mg.graphs, {"variables": list(mg.localize), "branches": [b.branch_label for b in mg.branches] if mg.localize else []}
+                if cfg.localize_lazily:
+                    refined = localize_least(problem, mg.branches, solutions, cfg.branch_depth)
+                    solutions, graphs = refined.solutions, refined.graphs
+                    localized = {"variables": list(refined.localize), "branches": [b.branch_label for b, done in zip(mg.branches, refined.localized) if done]}
                 solved = sorted((s.lower_bound, k) for k, s in enumerate(solutions) if s is not None)
                 named = {b.branch_label: (s.lower_bound if s is not None else float("inf")) for b, s in zip(mg.branches, solutions)}
-                if not solved:
-                    raise InfeasibleProblemError("the GCS relaxation is infeasible in every branch: the goal cannot be reached", status="infeasible")
                 best = solutions[solved[0][1]]
                 relaxed = RelaxedSolution(best.lower_bound, best.flows, best.result, sum(s.solve_time_s for s in solutions if s is not None), best.status)
                 least = sorted(named.items(), key=lambda kv: kv[1])[:4]
                 log.info("%d branches, the least bounds: %s", len(solutions), ", ".join(f"{name} {bound:.5g}" for name, bound in least))
-                return mg, relaxed, [(mg.branches[k].graph, solutions[k]) for _, k in solved], named
+                return mg, relaxed, [(graphs[k], solutions[k]) for _, k in solved], named, localized
         relaxed = solve_relaxation(mg.graph, SOURCE, TARGET, cfg.solver, preprocessing=cfg.graph_layout != "tree")
-        return mg, relaxed, [(mg.graph, relaxed)], {}
+        return mg, relaxed, [(mg.graph, relaxed)], {}, {"variables": list(mg.localize), "branches": []}
 
     @staticmethod
     def _exclude_tried(problem, mg, tried, label):
