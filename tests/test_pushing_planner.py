@@ -213,7 +213,7 @@ def test_solver_failure_is_reported_not_raised(monkeypatch):
 
 
 def test_branch_relaxation_bounds_the_plan_and_falls_back_to_the_whole_graph(monkeypatch):
-    import contactplan.pushing.planner as planner
+    import contactplan.pushing.branch_bounds as relaxing
 
     problem = PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=PushingConfig(max_contacts=2))
     plan = PushingPlanner().plan(problem)
@@ -231,7 +231,7 @@ def test_branch_relaxation_bounds_the_plan_and_falls_back_to_the_whole_graph(mon
     def failing(*args, **kwargs):
         raise SolverError("clarabel failed on the GCS relaxation with status NumericalError", "clarabel", "NumericalError")
 
-    monkeypatch.setattr(planner, "solve_relaxations", failing)
+    monkeypatch.setattr(relaxing, "solve_relaxations", failing)
     fallback = PushingPlanner().plan(problem)
     assert fallback.stats["branch_bounds"] == {} and fallback.lower_bound == pytest.approx(whole.lower_bound, rel=1e-6)
 
@@ -249,17 +249,29 @@ def test_lazy_localizing_gives_the_bound_of_localizing_every_branch(monkeypatch)
     assert lazy.stats["localize"]["variables"] == ["contact_point"]
     assert 1 <= len(lazy.stats["localize"]["branches"]) < len(every.stats["localize"]["branches"]) == 9
     assert plain.stats["localize"] == {"variables": [], "branches": []}
-    for label, bound in lazy.stats["branch_bounds"].items():  # a localized bound only rises
-        assert bound >= plain.stats["branch_bounds"][label] * (1 - 1e-5)
+    for label, bound in lazy.stats["branch_bounds"].items():
         assert bound <= every.stats["branch_bounds"][label] * (1 + 1e-5)
+        if label in lazy.stats["localize"]["branches"]:  # a localized bound only rises
+            assert bound >= plain.stats["branch_bounds"][label] * (1 - 1e-5)
+        else:  # screened at a looser tolerance, then lowered: below the plain bound, close to it
+            assert plain.stats["branch_bounds"][label] * (1 - 1e-2) <= bound <= plain.stats["branch_bounds"][label]
     assert check_plan(lazy.document) == []
 
     def failing(*args, **kwargs):
         raise SolverError("clarabel failed on the GCS relaxation with status NumericalError", "clarabel", "NumericalError")
 
-    monkeypatch.setattr(branch_bounds, "solve_relaxations", failing)  # the plain bounds stay, and certify
-    kept = plan_with()
-    assert kept.lower_bound == pytest.approx(plain.lower_bound, rel=1e-6) and kept.stats["localize"]["branches"] == []
+    calls, real = [], branch_bounds.solve_relaxations
+
+    def failing_after_screening(*args, **kwargs):
+        calls.append(args[0])
+        if len(calls) > 1:
+            failing()
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(branch_bounds, "solve_relaxations", failing_after_screening)
+    kept = plan_with()  # the localized branches fail: the screened bounds stay, lowered, and certify
+    assert len(calls) == 2 and kept.stats["localize"]["branches"] == []
+    assert plain.lower_bound * (1 - 2e-3) <= kept.lower_bound <= plain.lower_bound
     assert check_plan(kept.document) == []
 
 
@@ -346,7 +358,8 @@ def test_cli_flags_reach_the_planner_config():
     args = build_parser().parse_args(base + ["--no-pose-moments", "--path-bound", "300", "--localize", "contact_point", "--branch-depth", "1"])
     cfg = _push_config(args)
     assert cfg.pose_moments is False and cfg.path_bound_max_paths == 300 and cfg.localize == ("contact_point",)
-    assert cfg.branch_depth == 1
+    assert cfg.branch_depth == 1 and cfg.localize_lazily is True
+    assert _push_config(build_parser().parse_args(base + ["--localize-all"])).localize_lazily is False
     default = _push_config(build_parser().parse_args(base))
     assert default.pose_moments is True and default.localize is None and default.branch_depth == 2
     never = _push_config(build_parser().parse_args(base + ["--localize", "none"]))

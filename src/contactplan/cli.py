@@ -78,8 +78,12 @@ def _add_push(sub) -> None:
     p.add_argument(
         "--localize", nargs="+", choices=LOCALIZABLE + ("none",), default=None, metavar="VARIABLE",
         help="tighten the face modes' SDP with the localizing matrices of these bounded variables "
-        "(contact_point, normal_force; tighter bounds, 3-7x the relaxation time; 'none': never; default: the "
-        "contact point where each branch is one contact sequence, e.g. the T)",
+        "(contact_point, normal_force; tighter bounds, 3-7x the solve time of a localized graph; 'none': never; "
+        "default: the contact point where the tree is relaxed in branches)",
+    )
+    p.add_argument(
+        "--localize-all", action="store_true",
+        help="localize every branch up front instead of only those holding the least bound (the same bound, slower)",
     )
     p.add_argument(
         "--branch-depth", type=int, default=None, metavar="N",
@@ -113,6 +117,8 @@ def _push_config(args):
         kwargs["localize"] = () if args.localize == ["none"] else tuple(args.localize)
     if args.branch_depth is not None:
         kwargs["branch_depth"] = args.branch_depth
+    if args.localize_all:
+        kwargs["localize_lazily"] = False
     return PushingConfig(**kwargs)
 
 

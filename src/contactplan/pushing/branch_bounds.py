@@ -21,7 +21,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from contactplan.errors import SolverError
 from contactplan.gcs.graph import ConvexGraph
@@ -58,18 +58,41 @@ class BranchRelaxation:
         return math.inf if solution is None else solution.lower_bound
 
 
-def localize_least(problem: PushingProblem, branches: list[ModeGraph], solutions: list[RelaxedSolution | None], depth: int) -> BranchRelaxation:
-    """Localize the branches holding the least bound until it is a localized one (see the
-    module docstring). ``solutions``: the branches' plain relaxations; ``depth``: their
-    branch depth. A batch whose localized relaxation fails numerically keeps its plain
-    bounds (valid, only lower) and is not tried again.
+SCREENING_SLACK = 10.0
+"""A bound screened at tolerance ε counts as L_b (1 − 10 ε): at ε = 1e-4 the plain bounds of
+box 1 and 5 came out up to 4e-4 above the ones at the default 1e-6, in 30 % less time."""
+
+
+def relax_branches(problem: PushingProblem, branches: list[ModeGraph], depth: int) -> BranchRelaxation:
+    """Relax every branch, localizing those that hold the least bound (see the module
+    docstring); ``branches`` are plain (not localized) when ``localize_lazily``.
+
+    Without localizing to do, the branches are solved at the solver's tolerance and their
+    bounds are final. Otherwise they are screened at ``screening_tolerance``: a screened
+    bound only ranks its branch and, lowered by :data:`SCREENING_SLACK`, certifies it if it
+    is never localized. A batch whose localized relaxation fails numerically keeps its
+    screened bounds and is not tried again.
+
+    Raises:
+        SolverError: the plain relaxation of a branch failed numerically.
     """
     cfg = problem.config
+    graphs = [b.graph for b in branches]
+    builder = BranchBuilder(problem, depth) if cfg.localize_lazily and not branches[0].localize else None
+    if builder is None or not builder.localize:
+        solutions = solve_relaxations(graphs, SOURCE, TARGET, cfg.solver, cfg.relaxation_threads, preprocessing=False)
+        return BranchRelaxation(solutions, graphs, [bool(b.localize) for b in branches], branches[0].localize)
+    tolerance = max(cfg.solver.tolerance, cfg.screening_tolerance)
+    screened = solve_relaxations(graphs, SOURCE, TARGET, replace(cfg.solver, tolerance=tolerance), cfg.relaxation_threads, preprocessing=False)
+    slack = SCREENING_SLACK * tolerance
+    solutions = [None if s is None else replace(s, lower_bound=s.lower_bound - slack * abs(s.lower_bound)) for s in screened]
+    return _localize_least(problem, builder, branches, BranchRelaxation(solutions, graphs, [False] * len(branches), builder.localize))
+
+
+def _localize_least(problem: PushingProblem, builder: BranchBuilder, branches: list[ModeGraph], result: BranchRelaxation) -> BranchRelaxation:
+    """Localize the branches holding the least bound of ``result`` until it is a localized one."""
+    cfg = problem.config
     started = time.perf_counter()
-    builder = BranchBuilder(problem, depth)
-    result = BranchRelaxation(list(solutions), [b.graph for b in branches], [False] * len(branches), builder.localize)
-    if not builder.localize:
-        return result
     n = len(branches)
     tried = [False] * n
     while True:
@@ -84,7 +107,7 @@ def localize_least(problem: PushingProblem, branches: list[ModeGraph], solutions
         try:
             localized = solve_relaxations(graphs, SOURCE, TARGET, cfg.solver, cfg.relaxation_threads, preprocessing=False)
         except SolverError as exc:
-            log.warning("localized branches %s failed (%s): their plain bounds stay", [branches[k].branch_label for k in batch], exc)
+            log.warning("localized branches %s failed (%s): their screened bounds stay", [branches[k].branch_label for k in batch], exc)
             continue
         for k, graph, solution in zip(batch, graphs, localized):
             result.solutions[k], result.graphs[k], result.localized[k] = solution, graph, True

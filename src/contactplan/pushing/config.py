@@ -138,6 +138,11 @@ class PushingConfig:
             cost of the 1–2 branches (box) whose plain bound lies below it. False:
             localize every branch up front (the T: mean gap 11.9 → 5.6 %, relaxation 2.6
             → 8.0 s in median, benchmarks/RESULTS.md).
+        screening_tolerance: solver tolerance of the plain relaxation of the branches when
+            they are then localized lazily: their bounds only rank them, and certify the
+            branches never localized once lowered by 10 times this tolerance (box 1 and 5:
+            at 1e-4 the plain relaxation takes 30 % less time, its bounds are at most 4e-4
+            above those at 1e-6).
         branch_depth: (``"tree"`` only) N ≥ 1: relax the tree as one graph per sequence of
             its first N contacts (:func:`~contactplan.pushing.graph.build_branches`);
             the lower bound is the least of the branches' bounds, at least the whole
@@ -196,6 +201,7 @@ class PushingConfig:
     pose_moments: bool = True
     localize: tuple[str, ...] | None = None
     localize_lazily: bool = True
+    screening_tolerance: float = 1e-4
     branch_depth: int = 2
     relaxation_threads: int = 2
     solver: SolverChoice = field(default_factory=SolverChoice)
@@ -236,6 +242,7 @@ class PushingConfig:
             workspace_m=self.workspace_m,
             max_step_translation_m=self.max_step_translation_m,
             pusher_speed_mps=self.pusher_speed_mps,
+            screening_tolerance=self.screening_tolerance,
         )
         if not (isinstance(self.contact_margin_m, (int, float)) and math.isfinite(self.contact_margin_m) and self.contact_margin_m >= 0):
             raise InputError(f"PushingConfig.contact_margin_m must be a non-negative finite number; got {self.contact_margin_m!r}.")

@@ -35,7 +35,7 @@ from contactplan.gcs.shortest_path import (
     solve_relaxations,
 )
 from contactplan.pushing.checker import check_plan
-from contactplan.pushing.branch_bounds import localize_least
+from contactplan.pushing.branch_bounds import relax_branches
 from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_branches, build_mode_graph
 from contactplan.pushing.plan import Plan, physical_knots, problem_header
 from contactplan.pushing.problem import PushingProblem
@@ -225,7 +225,7 @@ class PushingPlanner:
         branches}). The bound of the branches is the least of theirs (the paths of the
         tree split among them); infeasible branches hold no path. With
         ``localize_lazily`` the branches holding the least bound are then localized
-        (:func:`~contactplan.pushing.branch_bounds.localize_least`); paths are drawn from
+        (:func:`~contactplan.pushing.branch_bounds.relax_branches`); paths are drawn from
         their localized flows and restricted in the plain branch. If a branch fails
         numerically, the whole tree is built and relaxed instead.
 
@@ -236,18 +236,18 @@ class PushingPlanner:
         cfg = problem.config
         if mg.branches:
             try:
-                solutions = solve_relaxations(mg.graphs, SOURCE, TARGET, cfg.solver, cfg.relaxation_threads, preprocessing=False)
+                relaxation = relax_branches(problem, mg.branches, cfg.branch_depth)
             except SolverError as exc:
                 log.warning("a branch failed (%s): relaxing the whole tree", exc)
                 mg = build_mode_graph(problem)
             else:
+                solutions, graphs = relaxation.solutions, relaxation.graphs
                 if all(s is None for s in solutions):
                     raise InfeasibleProblemError("the GCS relaxation is infeasible in every branch: the goal cannot be reached", status="infeasible")
-                graphs, localized = mg.graphs, {"variables": list(mg.localize), "branches": [b.branch_label for b in mg.branches] if mg.localize else []}
-                if cfg.localize_lazily:
-                    refined = localize_least(problem, mg.branches, solutions, cfg.branch_depth)
-                    solutions, graphs = refined.solutions, refined.graphs
-                    localized = {"variables": list(refined.localize), "branches": [b.branch_label for b, done in zip(mg.branches, refined.localized) if done]}
+                localized = {
+                    "variables": list(relaxation.localize),
+                    "branches": [b.branch_label for b, done in zip(mg.branches, relaxation.localized) if done],
+                }
                 solved = sorted((s.lower_bound, k) for k, s in enumerate(solutions) if s is not None)
                 named = {b.branch_label: (s.lower_bound if s is not None else float("inf")) for b, s in zip(mg.branches, solutions)}
                 best = solutions[solved[0][1]]
