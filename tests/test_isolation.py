@@ -85,4 +85,4 @@ def test_the_child_plans_after_the_caller_has_solved_in_parallel():
         programs.append(prog)
     assert all(r.is_success() for r in SolveInParallel(programs))
     plan = plan_in_child(PushingProblem(standard_slider("box"), [-0.1, 0.03, 0.2], [0.0, 0.0, 0.0]))
-    assert plan.cost >= plan.lower_bound > 0
+    assert plan.cost * (1 + 1e-5) >= plan.lower_bound > 0  # localized, the bound can be exact

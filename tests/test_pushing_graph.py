@@ -103,7 +103,7 @@ def test_pose_moments_raise_the_bound_and_still_certify_the_plan():
     plan = PushingPlanner().plan(problem)
     assert check_plan(plan.document) == []
     assert plan.lower_bound >= bounds[True] * (1 - 1e-5)  # the planner's branches bound at least as high
-    assert plan.lower_bound <= plan.cost + 1e-6 and plan.stats["restriction_cost"] <= plan.cost + 2e-6
+    assert plan.lower_bound <= plan.cost * (1 + 1e-5) and plan.stats["restriction_cost"] <= plan.cost + 2e-6
 
 
 def test_localized_contact_points_raise_the_bound_and_still_certify_the_plan():
@@ -123,7 +123,7 @@ def test_localized_contact_points_raise_the_bound_and_still_certify_the_plan():
     plan = PushingPlanner().plan(problem)
     assert check_plan(plan.document) == []
     assert plan.lower_bound >= bounds[("contact_point",)] * (1 - 1e-5)  # the planner's branches bound at least as high
-    assert plan.lower_bound <= plan.cost + 1e-6 and plan.stats["restriction_cost"] <= plan.cost + 2e-6
+    assert plan.lower_bound <= plan.cost * (1 + 1e-5) and plan.stats["restriction_cost"] <= plan.cost + 2e-6
 
 
 def test_branches_split_the_paths_of_the_tree_by_first_contact_and_bound_them():
@@ -168,3 +168,16 @@ def test_contact_points_are_localized_by_default_where_the_tree_is_relaxed_in_br
     plain = build_branches(problem, 2, localize=())
     assert plain[0].localize == () and plain[0].relaxations[face].num_psd_blocks == 2
     assert build_mode_graph(problem).localize == ()
+
+def test_a_branch_splits_into_the_whole_contact_sequences_it_holds():
+    from contactplan.gcs import all_paths
+    from contactplan.pushing.graph import BranchBuilder
+
+    problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(max_contacts=3, localize=()))
+    builder = BranchBuilder(problem, 2)
+    sequences = builder.sequences_of((0, 1), False)
+    assert sequences == [((0, 1), True), ((0, 1, 0), False), ((0, 1, 2), False)]
+    assert builder.sequences_of((0,), True) == [((0,), True)] and builder.sequences_of((0, 1, 2), False) == [((0, 1, 2), False)]
+    parent = set(all_paths(builder.build((0, 1), False).graph, SOURCE, TARGET))
+    parts = [set(all_paths(builder.build(*sequence).graph, SOURCE, TARGET)) for sequence in sequences]
+    assert sum(map(len, parts)) == len(parent) and set().union(*parts) == parent

@@ -103,7 +103,7 @@ def test_trapezoidal_integration_plans_pass_the_checker():
     plan = PushingPlanner().plan(PushingProblem(standard_slider("box"), BOX_START, [0, 0, 0], config=config))
     assert plan.document["integration"] == "trapezoidal"
     assert check_plan(plan.document) == []
-    assert plan.lower_bound <= plan.cost
+    assert plan.lower_bound <= plan.cost * (1 + 1e-5)
     with pytest.raises(InputError, match="integration must be 'euler' or 'trapezoidal'"):
         PushingConfig(integration="rk4")
 
@@ -147,7 +147,7 @@ def test_cli_push_writes_plan_figure_and_animation(tmp_path, capsys):
     for name in ("plan.json", "plan.png", "plan.gif"):
         assert (out / name).stat().st_size > 1000
     summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert summary["cost"] >= summary["lower_bound"]
+    assert summary["cost"] * (1 + 1e-5) >= summary["lower_bound"]  # the bound can be exact
     assert check_plan_file(out / "plan.json") == []
 
 
@@ -273,6 +273,17 @@ def test_lazy_localizing_gives_the_bound_of_localizing_every_branch(monkeypatch)
     assert len(calls) == 2 and kept.stats["localize"]["branches"] == []
     assert plain.lower_bound * (1 - 2e-3) <= kept.lower_bound <= plain.lower_bound
     assert check_plan(kept.document) == []
+
+
+def test_localizing_whole_contact_sequences_bounds_at_least_as_high():
+    config = dict(max_contacts=3, num_paths=2)
+    problem = PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=PushingConfig(**config))
+    branches = PushingPlanner().plan(problem)
+    split = PushingPlanner().plan(PushingProblem(problem.slider, problem.start, problem.goal, config=PushingConfig(localize_split=True, **config)))
+    assert split.lower_bound >= branches.lower_bound * (1 - 1e-5)
+    labels = split.stats["localize"]["branches"]
+    assert labels and all(len(label.rstrip(".").split("-")) == 3 or not label.endswith("...") for label in labels)
+    assert split.lower_bound <= split.cost * (1 + 1e-5) and check_plan(split.document) == []  # the bound can be exact
 
 
 def test_parallel_rounding_gives_the_serial_plan():

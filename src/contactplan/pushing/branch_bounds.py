@@ -2,18 +2,18 @@
 
 The tree's paths split among its branches (:func:`~contactplan.pushing.graph.build_branches`),
 so the least branch bound min_b L_b certifies every plan. Localizing the contact point
-(:mod:`contactplan.relax.localizing`) raises each L_b, at 2–4 times the solve time. Only the
-least bound counts, so the branches are first relaxed without it, then localized in the
-order of their bounds, ``relaxation_threads`` at a time, until the least bound is a
-localized branch's:
+(:mod:`contactplan.relax.localizing`) raises each L_b, at 2–3 times the solve time. Only the
+least bound counts, so the branches are first relaxed without it (screened, at a looser
+tolerance), then localized in the order of their bounds, ``relaxation_threads`` at a time,
+until the least bound is a localized branch's:
 
     L = min_b L_b^loc   where   L_b ≤ L_b^loc  for every branch b,
 
-so once min over the localized branches is at most every other branch's L_b, no other
-branch can hold a localized bound below it: the result is the bound of localizing every
-branch, for the cost of the few branches whose plain bound lies below it. Box 1–3 and 13
-(16 branches): 1–2 branches localized; the T (64 branches): the same bound as localizing
-all of them (see benchmarks/RESULTS.md).
+so once the least localized bound is at most every other branch's L_b, no other branch can
+hold a localized bound below it: the result is the bound of localizing every branch, for
+the cost of the few branches whose plain bound lies below it (box 0–3 and 13: 1–2 of 16).
+With ``localize_split`` a branch is localized as one part per whole contact sequence it
+holds, which is tighter still (a flow cannot split between those sequences either).
 """
 
 from __future__ import annotations
@@ -33,29 +33,48 @@ log = logging.getLogger(__name__)
 
 
 @dataclass
-class BranchRelaxation:
-    """The relaxed branches of one tree.
+class RelaxedBranch:
+    """The paths whose contact sequence starts with ``prefix`` (is exactly it, ``exact``),
+    and their relaxation.
 
     Attributes:
-        solutions: per branch, its relaxed solution (localized where ``localized``), None
-            where the relaxation is infeasible.
-        graphs: per branch, the graph ``solutions`` belong to (the localized copy where
-            ``localized``, else the branch's own graph).
-        localized: per branch, whether its bound is the localized one.
-        localize: the localized face-mode variables.
-        localize_time_s: time spent building and solving the localized branches.
+        prefix, exact: the contact sequence (see :func:`~contactplan.pushing.graph.build_branches`).
+        graph: the graph relaxed.
+        solution: its relaxed solution, None where infeasible.
+        localized: whether ``graph`` is localized.
     """
 
-    solutions: list[RelaxedSolution | None]
-    graphs: list[ConvexGraph]
-    localized: list[bool] = field(default_factory=list)
+    prefix: tuple[int, ...]
+    exact: bool
+    graph: ConvexGraph
+    solution: RelaxedSolution | None
+    localized: bool = False
+
+    @property
+    def bound(self) -> float:
+        """L_b (inf where infeasible)."""
+        return math.inf if self.solution is None else self.solution.lower_bound
+
+    @property
+    def label(self) -> str:
+        """"1-2..." for the sequences starting with 1, 2; "1-2" for exactly 1, 2."""
+        return "-".join(map(str, self.prefix)) + ("" if self.exact else "...")
+
+
+@dataclass
+class BranchRelaxation:
+    """The relaxed parts of one tree: the branches, where one was localized its localized
+    parts instead (together they hold every path of the tree once).
+
+    Attributes:
+        parts: the relaxed parts.
+        localize: the localized face-mode variables.
+        localize_time_s: time spent building and solving the localized parts.
+    """
+
+    parts: list[RelaxedBranch]
     localize: tuple[str, ...] = ()
     localize_time_s: float = 0.0
-
-    def bound(self, k: int) -> float:
-        """L_b of branch ``k`` (inf where infeasible)."""
-        solution = self.solutions[k]
-        return math.inf if solution is None else solution.lower_bound
 
 
 SCREENING_SLACK = 10.0
@@ -63,9 +82,10 @@ SCREENING_SLACK = 10.0
 box 1 and 5 came out up to 4e-4 above the ones at the default 1e-6, in 30 % less time."""
 
 
-def relax_branches(problem: PushingProblem, branches: list[ModeGraph], depth: int) -> BranchRelaxation:
+def relax_branches(problem: PushingProblem, branches: list[ModeGraph], depth: int, split: bool = True) -> BranchRelaxation:
     """Relax every branch, localizing those that hold the least bound (see the module
-    docstring); ``branches`` are plain (not localized) when ``localize_lazily``.
+    docstring); ``branches`` are plain (not localized) when ``localize_lazily``. With
+    ``split``, a branch is localized as one part per whole contact sequence it holds.
 
     Without localizing to do, the branches are solved at the solver's tolerance and their
     bounds are final. Otherwise they are screened at ``screening_tolerance``: a screened
@@ -81,43 +101,53 @@ def relax_branches(problem: PushingProblem, branches: list[ModeGraph], depth: in
     builder = BranchBuilder(problem, depth) if cfg.localize_lazily and not branches[0].localize else None
     if builder is None or not builder.localize:
         solutions = solve_relaxations(graphs, SOURCE, TARGET, cfg.solver, cfg.relaxation_threads, preprocessing=False)
-        return BranchRelaxation(solutions, graphs, [bool(b.localize) for b in branches], branches[0].localize)
+        parts = [RelaxedBranch(*b.branch, b.graph, s, bool(b.localize)) for b, s in zip(branches, solutions)]
+        return BranchRelaxation(parts, branches[0].localize)
     tolerance = max(cfg.solver.tolerance, cfg.screening_tolerance)
     screened = solve_relaxations(graphs, SOURCE, TARGET, replace(cfg.solver, tolerance=tolerance), cfg.relaxation_threads, preprocessing=False)
     slack = SCREENING_SLACK * tolerance
-    solutions = [None if s is None else replace(s, lower_bound=s.lower_bound - slack * abs(s.lower_bound)) for s in screened]
-    return _localize_least(problem, builder, branches, BranchRelaxation(solutions, graphs, [False] * len(branches), builder.localize))
+    parts = [
+        RelaxedBranch(*b.branch, b.graph, None if s is None else replace(s, lower_bound=s.lower_bound - slack * abs(s.lower_bound)))
+        for b, s in zip(branches, screened)
+    ]
+    return _localize_least(problem, builder, BranchRelaxation(parts, builder.localize), split)
 
 
-def _localize_least(problem: PushingProblem, builder: BranchBuilder, branches: list[ModeGraph], result: BranchRelaxation) -> BranchRelaxation:
-    """Localize the branches holding the least bound of ``result`` until it is a localized one."""
+def _localize_least(problem: PushingProblem, builder: BranchBuilder, result: BranchRelaxation, split: bool) -> BranchRelaxation:
+    """Localize the parts holding the least bound of ``result`` until it is a localized one."""
     cfg = problem.config
     started = time.perf_counter()
-    n = len(branches)
-    tried = [False] * n
+    tried: set[tuple[tuple[int, ...], bool]] = set()
+    threads = max(1, cfg.relaxation_threads)
     while True:
-        order = sorted(range(n), key=result.bound)
-        if tried[order[0]] or math.isinf(result.bound(order[0])):
+        parts = sorted(result.parts, key=lambda p: p.bound)
+        least = parts[0]
+        if least.localized or (least.prefix, least.exact) in tried or math.isinf(least.bound):
             break
-        limit = min((result.bound(k) for k in range(n) if tried[k]), default=math.inf)
-        batch = [k for k in order if not tried[k] and result.bound(k) < limit][: max(1, cfg.relaxation_threads)]
-        graphs = [builder.build(*branches[k].branch).graph for k in batch]
-        for k in batch:
-            tried[k] = True
+        # The least part, and the next ones while a thread is free: refined together.
+        limit = min((p.bound for p in parts if p.localized or (p.prefix, p.exact) in tried), default=math.inf)
+        batch, sequences = [], []
+        for part in parts:
+            if len(sequences) >= threads or part.localized or (part.prefix, part.exact) in tried or part.bound >= limit:
+                break
+            batch.append(part)
+            sequences += builder.sequences_of(part.prefix, part.exact) if split else [(part.prefix, part.exact)]
+        tried.update((p.prefix, p.exact) for p in batch)
+        graphs = [builder.build(*sequence).graph for sequence in sequences]
+        labels = [p.label for p in batch]
         try:
-            localized = solve_relaxations(graphs, SOURCE, TARGET, cfg.solver, cfg.relaxation_threads, preprocessing=False)
+            solutions = solve_relaxations(graphs, SOURCE, TARGET, cfg.solver, cfg.relaxation_threads, preprocessing=False)
         except SolverError as exc:
-            log.warning("localized branches %s failed (%s): their screened bounds stay", [branches[k].branch_label for k in batch], exc)
+            log.warning("localizing branches %s failed (%s): their screened bounds stay", labels, exc)
             continue
-        for k, graph, solution in zip(batch, graphs, localized):
-            result.solutions[k], result.graphs[k], result.localized[k] = solution, graph, True
-            log.info("branch %s localized: bound %.5g", branches[k].branch_label, result.bound(k))
+        localized = [RelaxedBranch(*sequence, graph, solution, True) for sequence, graph, solution in zip(sequences, graphs, solutions)]
+        result.parts = [p for p in result.parts if all(p is not b for b in batch)] + localized
+        log.info("branches %s localized: least bound %.5g", labels, min(p.bound for p in localized))
     result.localize_time_s = time.perf_counter() - started
     log.info(
-        "%d of %d branches localized in %.2f s; least bound %.5g",
-        sum(result.localized),
-        n,
+        "%d parts localized in %.2f s; least bound %.5g",
+        sum(p.localized for p in result.parts),
         result.localize_time_s,
-        min(result.bound(k) for k in range(n)),
+        min(p.bound for p in result.parts),
     )
     return result

@@ -143,6 +143,12 @@ class PushingConfig:
             branches never localized once lowered by 10 times this tolerance (box 1 and 5:
             at 1e-4 the plain relaxation takes 30 % less time, its bounds are at most 4e-4
             above those at 1e-6).
+        localize_split: localize a branch as one graph per whole contact sequence it holds
+            (:meth:`~contactplan.pushing.graph.BranchBuilder.sequences_of`) instead of as
+            one graph: no flow can split between its sequences either. Box 0–3 and 13:
+            bound +0.1–6.5 % over localizing whole branches, at 4–12 small graphs
+            instead of 1–2 (localizing 0.8–2.4 s against 0.8–1.6 s); the flows of single
+            sequences give the rounding less to choose from (box 1 and 2: dearer plans).
         branch_depth: (``"tree"`` only) N ≥ 1: relax the tree as one graph per sequence of
             its first N contacts (:func:`~contactplan.pushing.graph.build_branches`);
             the lower bound is the least of the branches' bounds, at least the whole
@@ -202,6 +208,7 @@ class PushingConfig:
     localize: tuple[str, ...] | None = None
     localize_lazily: bool = True
     screening_tolerance: float = 1e-4
+    localize_split: bool = False
     branch_depth: int = 2
     relaxation_threads: int = 2
     solver: SolverChoice = field(default_factory=SolverChoice)

@@ -538,7 +538,20 @@ class BranchBuilder:
         self._builder = _Builder(problem, depth, localize)
         self._fresh = True
         self.localize = self._builder.localize
-        self.sequences = _branch_sequences([f.face for f in self._builder.faces], min(depth, self._builder.count))
+        self._faces = [f.face for f in self._builder.faces]
+        self.sequences = _branch_sequences(self._faces, min(depth, self._builder.count))
+
+    def sequences_of(self, prefix: tuple[int, ...], exact: bool) -> list[tuple[tuple[int, ...], bool]]:
+        """The whole contact sequences (h, True), and those of ``max_contacts`` contacts,
+        that the branch (``prefix``, ``exact``) holds: its paths, one part per sequence."""
+        count = self._builder.count
+        if exact or len(prefix) >= count:
+            return [(prefix, exact)]
+        out = [(prefix, True)]
+        for face in self._faces:
+            if face != prefix[-1]:
+                out += self.sequences_of(prefix + (face,), False)
+        return out
 
     def build(self, prefix: tuple[int, ...], exact: bool) -> ModeGraph:
         """The branch of the paths whose contacts start with ``prefix`` (are exactly it)."""

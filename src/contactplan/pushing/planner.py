@@ -236,25 +236,22 @@ class PushingPlanner:
         cfg = problem.config
         if mg.branches:
             try:
-                relaxation = relax_branches(problem, mg.branches, cfg.branch_depth)
+                relaxation = relax_branches(problem, mg.branches, cfg.branch_depth, cfg.localize_split)
             except SolverError as exc:
                 log.warning("a branch failed (%s): relaxing the whole tree", exc)
                 mg = build_mode_graph(problem)
             else:
-                solutions, graphs = relaxation.solutions, relaxation.graphs
-                if all(s is None for s in solutions):
+                parts = relaxation.parts
+                if all(p.solution is None for p in parts):
                     raise InfeasibleProblemError("the GCS relaxation is infeasible in every branch: the goal cannot be reached", status="infeasible")
-                localized = {
-                    "variables": list(relaxation.localize),
-                    "branches": [b.branch_label for b, done in zip(mg.branches, relaxation.localized) if done],
-                }
-                solved = sorted((s.lower_bound, k) for k, s in enumerate(solutions) if s is not None)
-                named = {b.branch_label: (s.lower_bound if s is not None else float("inf")) for b, s in zip(mg.branches, solutions)}
-                best = solutions[solved[0][1]]
-                relaxed = RelaxedSolution(best.lower_bound, best.flows, best.result, sum(s.solve_time_s for s in solutions if s is not None), best.status)
+                localized = {"variables": list(relaxation.localize), "branches": [p.label for p in parts if p.localized]}
+                solved = sorted((p for p in parts if p.solution is not None), key=lambda p: p.bound)
+                named = {p.label: p.bound for p in parts}
+                best = solved[0].solution
+                relaxed = RelaxedSolution(best.lower_bound, best.flows, best.result, sum(p.solution.solve_time_s for p in solved), best.status)
                 least = sorted(named.items(), key=lambda kv: kv[1])[:4]
-                log.info("%d branches, the least bounds: %s", len(solutions), ", ".join(f"{name} {bound:.5g}" for name, bound in least))
-                return mg, relaxed, [(graphs[k], solutions[k]) for _, k in solved], named, localized
+                log.info("%d branches, the least bounds: %s", len(parts), ", ".join(f"{name} {bound:.5g}" for name, bound in least))
+                return mg, relaxed, [(p.graph, p.solution) for p in solved], named, localized
         relaxed = solve_relaxation(mg.graph, SOURCE, TARGET, cfg.solver, preprocessing=cfg.graph_layout != "tree")
         return mg, relaxed, [(mg.graph, relaxed)], {}, {"variables": list(mg.localize), "branches": []}
 
