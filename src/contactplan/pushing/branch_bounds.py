@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 from contactplan.errors import SolverError
 from contactplan.gcs.graph import ConvexGraph
 from contactplan.gcs.shortest_path import RelaxedSolution, solve_relaxations
-from contactplan.pushing.graph import SOURCE, TARGET, BranchBuilder, ModeGraph
+from contactplan.pushing.graph import SOURCE, TARGET, BranchBuilder, ModeGraph, localized_variables
 from contactplan.pushing.problem import PushingProblem
 
 log = logging.getLogger(__name__)
@@ -82,7 +82,7 @@ SCREENING_SLACK = 10.0
 box 1 and 5 came out up to 4e-4 above the ones at the default 1e-6, in 30 % less time."""
 
 
-def relax_branches(problem: PushingProblem, branches: list[ModeGraph], depth: int, split: bool = True) -> BranchRelaxation:
+def relax_branches(problem: PushingProblem, branches: list[ModeGraph], depth: int, split: bool = False) -> BranchRelaxation:
     """Relax every branch, localizing those that hold the least bound (see the module
     docstring); ``branches`` are plain (not localized) when ``localize_lazily``. With
     ``split``, a branch is localized as one part per whole contact sequence it holds.
@@ -98,8 +98,8 @@ def relax_branches(problem: PushingProblem, branches: list[ModeGraph], depth: in
     """
     cfg = problem.config
     graphs = [b.graph for b in branches]
-    builder = BranchBuilder(problem, depth) if cfg.localize_lazily and not branches[0].localize else None
-    if builder is None or not builder.localize:
+    lazily = cfg.localize_lazily and not branches[0].localize and localized_variables(cfg, depth)
+    if not lazily:
         solutions = solve_relaxations(graphs, SOURCE, TARGET, cfg.solver, cfg.relaxation_threads, preprocessing=False)
         parts = [RelaxedBranch(*b.branch, b.graph, s, bool(b.localize)) for b, s in zip(branches, solutions)]
         return BranchRelaxation(parts, branches[0].localize)
@@ -110,6 +110,7 @@ def relax_branches(problem: PushingProblem, branches: list[ModeGraph], depth: in
         RelaxedBranch(*b.branch, b.graph, None if s is None else replace(s, lower_bound=s.lower_bound - slack * abs(s.lower_bound)))
         for b, s in zip(branches, screened)
     ]
+    builder = BranchBuilder(problem, depth)
     return _localize_least(problem, builder, BranchRelaxation(parts, builder.localize), split)
 
 

@@ -135,9 +135,13 @@ class PushingConfig:
             localizing first and then localize only those holding the least bound, until
             it is a localized one (:mod:`contactplan.pushing.branch_bounds`). The bound is
             the one of localizing every branch (each branch's bound only rises), at the
-            cost of the 1–2 branches (box) whose plain bound lies below it. False:
-            localize every branch up front (the T: mean gap 11.9 → 5.6 %, relaxation 2.6
-            → 8.0 s in median, benchmarks/RESULTS.md).
+            cost of the 1–2 branches (box) whose plain bound lies below it. On the 120
+            public instances (benchmarks/RESULTS.md): mean gap box 14.6 → 11.3 %, sugar
+            box 9.8 → 7.1 %, end to end +1.0–1.4 s; the T gets the bound of localizing its
+            64 branches up front at 6.3 s instead of 13.9 s in median. False: localize
+            every branch up front. The restrictions of the rounding stay in the plain
+            branches (a localized one costs 4 times as much), so a plan's
+            ``restriction_cost`` may lie below its lower bound.
         screening_tolerance: solver tolerance of the plain relaxation of the branches when
             they are then localized lazily: their bounds only rank them, and certify the
             branches never localized once lowered by 10 times this tolerance (box 1 and 5:
@@ -148,7 +152,10 @@ class PushingConfig:
             one graph: no flow can split between its sequences either. Box 0–3 and 13:
             bound +0.1–6.5 % over localizing whole branches, at 4–12 small graphs
             instead of 1–2 (localizing 0.8–2.4 s against 0.8–1.6 s); the flows of single
-            sequences give the rounding less to choose from (box 1 and 2: dearer plans).
+            sequences give the rounding less to choose from. Paired on the 40 box and sugar
+            box instances (benchmarks/results/compare_localize_split.*): bound ×1.019 /
+            ×1.009 in median, time ×1.03 / ×1.10, mean gap box 11.3 → 10.5 %, sugar box 7.1
+            → 5.7 %, but 5 box plans dearer (the box's max gap 33.0 → 39.1 %).
         branch_depth: (``"tree"`` only) N ≥ 1: relax the tree as one graph per sequence of
             its first N contacts (:func:`~contactplan.pushing.graph.build_branches`);
             the lower bound is the least of the branches' bounds, at least the whole
