@@ -56,6 +56,22 @@ def unreachable() -> ConvexGraph:
     return g
 
 
+def test_restrictions_solved_together_match_drakes_one_by_one():
+    from contactplan.gcs import restrict_all
+
+    graphs = [two_routes(), two_routes(on_out_edges=True), unreachable()]
+    jobs = [(g, p) for g in graphs[:2] for p in (("s", "B1", "B2", "t"), ("s", "A", "t"))] + [(graphs[2], ("s", "A", "t"))]
+    together = restrict_all(jobs, SolverChoice(), threads=2)
+    assert [c.cost for c in together[:4]] == pytest.approx([7.5, 10.0, 7.5, 10.0], abs=1e-5)
+    assert together[4].cost == np.inf and together[4].status == "InfeasibleConstraints"
+    for (graph, path), candidate in zip(jobs[:4], together):
+        alone = restrict(graph, path, SolverChoice())
+        assert candidate.vertices == path and candidate.cost == pytest.approx(alone.cost, abs=1e-6)
+        for name in path:
+            assert candidate.values[name] == pytest.approx(alone.values[name], abs=1e-4)
+    assert restrict_all([], SolverChoice()) == []
+
+
 def test_unreachable_target_is_reported():
     from contactplan.errors import InfeasibleProblemError
 

@@ -18,6 +18,7 @@ from contactplan.gcs.shortest_path import (
     count_paths,
     path_bound,
     restrict,
+    restrict_all,
     solve_relaxation,
     solve_relaxations,
 )
@@ -32,6 +33,7 @@ __all__ = [
     "count_paths",
     "path_bound",
     "restrict",
+    "restrict_all",
     "solve_relaxation",
     "solve_relaxations",
 ]

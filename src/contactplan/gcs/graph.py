@@ -123,6 +123,9 @@ class ConvexGraph:
         self.programs: dict[str, VertexProgram] = {}
         self.edges: dict[tuple[str, str], object] = {}
         self._ports: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
+        self._points: dict[str, np.ndarray] = {}
+        self._parts: dict[str, _Template] = {}
+        self._edge_rows: dict[tuple[str, str], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
 
     def add_point(self, name: str, value: np.ndarray, port: str = "state") -> None:
         """A vertex fixed at ``value`` (source or target) exposing it as ``port``."""
@@ -131,6 +134,7 @@ class ConvexGraph:
         value = np.asarray(value, dtype=float)
         vertex = self.gcs.AddVertex(Point(value), name)
         self.vertices[name] = vertex
+        self._points[name] = value
         self._ports[name] = {port: (np.eye(len(value)), np.zeros(len(value)))}
 
     def add_vertex(self, name: str, vp: VertexProgram, on_out_edges: bool = False) -> None:
@@ -147,6 +151,7 @@ class ConvexGraph:
         if name in self.vertices:
             raise InputError(f"duplicate vertex name {name!r}")
         template = self._template(vp, on_out_edges)
+        self._parts[name] = template
         vertex = self.gcs.AddVertex(template.set, name)
         x = vertex.x()
         if on_out_edges:
@@ -211,6 +216,7 @@ class ConvexGraph:
         rows = np.any(A, axis=1)
         if not np.allclose(rhs[~rows], 0.0, atol=1e-9):
             raise InputError(f"edge {u!r} -> {v!r}: the fixed parts of ports {port_u!r}/{port_v!r} differ")
+        self._edge_rows[(u, v)] = (A[rows], rhs[rows], cols_u, cols_v)
         if np.any(rows):
             variables = np.concatenate([edge.xu()[cols_u], edge.xv()[cols_v]])
             edge.AddConstraint(Binding[Constraint](LinearEqualityConstraint(A[rows], rhs[rows]), variables))
@@ -222,6 +228,46 @@ class ConvexGraph:
         for evaluator, index in costs:
             edge.AddCost(Binding[Cost](evaluator, edge.xu()[index]))
         self.edges[(u, v)] = edge
+
+    def restriction(self, path: tuple[str, ...]):
+        """The convex restriction to ``path`` as its own ``MathematicalProgram``: each
+        vertex's program once (set, constraints, costs), on its own copy of the variables,
+        and the port equations of each edge -- the program Drake's
+        ``SolveConvexRestriction`` solves, built here so that several can be solved at
+        once (Drake's ``SolveInParallel``). Returns (program, {vertex name: its variables
+        or, for a point, its value})."""
+        from pydrake.solvers import Binding, Constraint, Cost, MathematicalProgram
+
+        prog = MathematicalProgram()
+        xs: dict[str, np.ndarray] = {}
+        for name in path:
+            if name in self._points:
+                xs[name] = self._points[name]
+                continue
+            part = self._parts[name]
+            x = prog.NewContinuousVariables(part.program.num_vars(), name)
+            prog.AddLinearConstraint(part.set.A(), np.full(part.set.b().shape, -np.inf), part.set.b(), x)
+            for evaluator, index in part.constraints:
+                prog.AddConstraint(Binding[Constraint](evaluator, x[index]))
+            for evaluator, index in part.costs:
+                prog.AddCost(Binding[Cost](evaluator, x[index]))
+            xs[name] = x
+        for u, v in zip(path, path[1:]):
+            A, rhs, cols_u, cols_v = self._edge_rows[(u, v)]
+            if not len(rhs):
+                continue
+            # Columns of a point are constants: move them to the right-hand side.
+            parts, offset, constant = [], 0, np.zeros(len(rhs))
+            for name, cols in ((u, cols_u), (v, cols_v)):
+                block = A[:, offset : offset + len(cols)]
+                offset += len(cols)
+                if name in self._points:
+                    constant += block @ self._points[name][cols]
+                else:
+                    parts.append((block, xs[name][cols]))
+            if parts:
+                prog.AddLinearEqualityConstraint(np.hstack([b for b, _ in parts]), rhs - constant, np.concatenate([x for _, x in parts]))
+        return prog, xs
 
     def vertex_values(self, name: str, result) -> np.ndarray:
         """Values of the program variables of vertex ``name`` in a GCS result."""

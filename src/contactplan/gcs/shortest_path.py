@@ -212,6 +212,42 @@ def restrict(graph: ConvexGraph, path: tuple[str, ...], choice: SolverChoice) ->
     return PathCandidate(path, float(result.get_optimal_cost()), values, status, elapsed)
 
 
+def restrict_all(jobs: list[tuple[ConvexGraph, tuple[str, ...]]], choice: SolverChoice, threads: int = 2) -> list[PathCandidate]:
+    """:func:`restrict` of each (graph, path), ``threads`` at a time.
+
+    Drake's ``SolveConvexRestriction`` holds the GIL, so restrictions solved through it run
+    one after the other; here each restriction is its own program
+    (:meth:`ConvexGraph.restriction`, the same program) and Drake's ``SolveInParallel``
+    solves them together. A restriction that fails numerically is solved again by
+    :func:`restrict`, with its retries.
+    """
+    from pydrake.common import Parallelism
+    from pydrake.solvers import ClarabelSolver, SolveInParallel
+
+    if not jobs:
+        return []
+    built = [graph.restriction(path) for graph, path in jobs]
+    options = choice.options()
+    if choice.name == "clarabel" and not choice.sets("iterative_refinement_enable"):
+        options.SetOption(ClarabelSolver.id(), "iterative_refinement_enable", 0)
+    solver_id = choice.make().solver_id()
+    start = time.perf_counter()
+    results = SolveInParallel([p for p, _ in built], [None] * len(built), [options] * len(built), [solver_id] * len(built), Parallelism(max(1, threads)), False)
+    share = (time.perf_counter() - start) / len(built)
+    out = []
+    for (graph, path), (_, xs), result in zip(jobs, built, results):
+        status = status_name(result)
+        if result.is_success():
+            values = {name: np.asarray(result.GetSolution(x), dtype=float) if name not in graph._points else x for name, x in xs.items()}
+            out.append(PathCandidate(path, float(result.get_optimal_cost()), values, status, share))
+        elif status in INFEASIBLE_STATUSES:
+            out.append(PathCandidate(path, float("inf"), {}, status, share))
+        else:
+            log.info("%s stopped with %s on a restriction; solving it again with retries", choice.name, status)
+            out.append(restrict(graph, path, choice))
+    return out
+
+
 def certified_cost(cost: float, status: str) -> float | None:
     """What a restriction solve certifies about its path: its cost, ∞ where the solver
     proved the path infeasible, or None where it failed (nothing is certified)."""

@@ -29,7 +29,7 @@ from contactplan.gcs.shortest_path import (
     certified_cost,
     count_paths,
     path_bound,
-    restrict,
+    restrict_all,
     sample_paths,
     solve_relaxation,
     solve_relaxations,
@@ -304,7 +304,8 @@ class PushingPlanner:
         restriction is no cheaper than the best plan so far are not polished.
         """
         cfg = problem.config
-        candidates = sorted((restrict(mg.graph_of(p), p, cfg.solver) for p in paths), key=lambda c: c.cost)
+        restricted = restrict_all([(mg.graph_of(p), p) for p in paths], cfg.solver, cfg.rounding_threads)
+        candidates = sorted(restricted, key=lambda c: c.cost)
         bound = best[1].cost if best is not None else float("inf")
         hopeful = [c for c in candidates if np.isfinite(c.cost) and c.cost < bound]
         polished = dict(zip((c.vertices for c in hopeful), polish_all(problem, mg, hopeful, bound)))
