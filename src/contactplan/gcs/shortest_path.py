@@ -238,7 +238,7 @@ def restrict_all(jobs: list[tuple[ConvexGraph, tuple[str, ...]]], choice: Solver
     for (graph, path), (_, xs), result in zip(jobs, built, results):
         status = status_name(result)
         if result.is_success():
-            values = {name: np.asarray(result.GetSolution(x), dtype=float) if name not in graph._points else x for name, x in xs.items()}
+            values = {name: x if x.dtype != object else np.asarray(result.GetSolution(x), dtype=float) for name, x in xs.items()}
             out.append(PathCandidate(path, float(result.get_optimal_cost()), values, status, share))
         elif status in INFEASIBLE_STATUSES:
             out.append(PathCandidate(path, float("inf"), {}, status, share))
