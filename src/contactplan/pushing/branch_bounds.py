@@ -26,7 +26,7 @@ from dataclasses import dataclass, field, replace
 from contactplan.errors import SolverError
 from contactplan.gcs.graph import ConvexGraph
 from contactplan.gcs.shortest_path import RelaxedSolution, solve_relaxations
-from contactplan.pushing.graph import SOURCE, TARGET, BranchBuilder, ModeGraph, localized_variables
+from contactplan.pushing.graph import SOURCE, TARGET, BranchBuilder, ModeGraph, branch_label, localized_variables
 from contactplan.pushing.problem import PushingProblem
 
 log = logging.getLogger(__name__)
@@ -57,8 +57,8 @@ class RelaxedBranch:
 
     @property
     def label(self) -> str:
-        """"1-2..." for the sequences starting with 1, 2; "1-2" for exactly 1, 2."""
-        return "-".join(map(str, self.prefix)) + ("" if self.exact else "...")
+        """See :func:`~contactplan.pushing.graph.branch_label`."""
+        return branch_label(self.prefix, self.exact)
 
 
 @dataclass
@@ -79,7 +79,8 @@ class BranchRelaxation:
 
 SCREENING_SLACK = 10.0
 """A bound screened at tolerance ε counts as L_b (1 − 10 ε): at ε = 1e-4 the plain bounds of
-box 1 and 5 came out up to 4e-4 above the ones at the default 1e-6, in 30 % less time."""
+112 branches (box 0–5, sugar box 20, 21, T 100) came out at most 4.3e-4 above the ones at the
+default 1e-6 (and up to 8.6e-3 below), in 17 % less time over all of them."""
 
 
 def relax_branches(problem: PushingProblem, branches: list[ModeGraph], depth: int, split: bool = False) -> BranchRelaxation:

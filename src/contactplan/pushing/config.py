@@ -137,7 +137,7 @@ class PushingConfig:
             the one of localizing every branch (each branch's bound only rises), at the
             cost of the 1–2 branches (box) whose plain bound lies below it. On the 120
             public instances (benchmarks/RESULTS.md): mean gap box 14.6 → 11.3 %, sugar
-            box 9.8 → 7.1 %, end to end +1.0–1.4 s; the T gets the bound of localizing its
+            box 9.8 → 7.1 %, relaxation +1.0–1.4 s; the T gets the bound of localizing its
             64 branches up front at 6.3 s instead of 13.9 s in median. False: localize
             every branch up front. The restrictions of the rounding stay in the plain
             branches (a localized one costs 4 times as much), so a plan's
@@ -174,8 +174,9 @@ class PushingConfig:
             paired (benchmarks/results/compare_snopt.*): rounding ×0.91 / ×0.82 in
             median, no plan more expensive. 200 was faster still in an earlier A/B but
             made one box plan 6 % more expensive.
-        rounding_threads: local SNOPT NLPs solved at the same time (Drake's
-            SolveInParallel); IPOPT, whose MUMPS is not thread-safe, solves one at a time.
+        rounding_threads: convex restrictions and local SNOPT NLPs solved at the same time
+            (Drake's SolveInParallel; :func:`~contactplan.gcs.shortest_path.restrict_all`);
+            IPOPT, whose MUMPS is not thread-safe, solves one at a time.
         exclusion_rounds: when no sampled path rounds to a valid plan, times the
             relaxation is solved again without the last contacts of the paths tried.
         improvement_rounds: when the plan found has a gap above ``improvement_gap``,

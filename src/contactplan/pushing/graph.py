@@ -125,10 +125,7 @@ class ModeGraph:
     @property
     def branch_label(self) -> str:
         """"1-2..." for the paths whose contacts start on faces 1, 2; "1" for exactly face 1."""
-        if self.branch is None:
-            return "tree"
-        prefix, exact = self.branch
-        return "-".join(map(str, prefix)) + ("" if exact else "...")
+        return "tree" if self.branch is None else branch_label(*self.branch)
 
     @property
     def size(self) -> dict[str, int]:
@@ -139,6 +136,11 @@ class ModeGraph:
         size["relaxed_variables"] = sum(r.num_variables for r in self.relaxations.values())
         size["max_contacts"] = self.max_contacts
         return size
+
+
+def branch_label(prefix: tuple[int, ...], exact: bool) -> str:
+    """"1-2..." for the paths whose contacts start on faces 1, 2; "1-2" for exactly those."""
+    return "-".join(map(str, prefix)) + ("" if exact else "...")
 
 
 def _scaled_region(region: Region, rho: float) -> Region:
