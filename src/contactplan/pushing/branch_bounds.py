@@ -69,12 +69,10 @@ class BranchRelaxation:
     Attributes:
         parts: the relaxed parts.
         localize: the localized face-mode variables.
-        localize_time_s: time spent building and solving the localized parts.
     """
 
     parts: list[RelaxedBranch]
     localize: tuple[str, ...] = ()
-    localize_time_s: float = 0.0
 
 
 SCREENING_SLACK = 10.0
@@ -145,11 +143,10 @@ def _localize_least(problem: PushingProblem, builder: BranchBuilder, result: Bra
         localized = [RelaxedBranch(*sequence, graph, solution, True) for sequence, graph, solution in zip(sequences, graphs, solutions)]
         result.parts = [p for p in result.parts if all(p is not b for b in batch)] + localized
         log.info("branches %s localized: least bound %.5g", labels, min(p.bound for p in localized))
-    result.localize_time_s = time.perf_counter() - started
     log.info(
         "%d parts localized in %.2f s; least bound %.5g",
         sum(p.localized for p in result.parts),
-        result.localize_time_s,
+        time.perf_counter() - started,
         min(p.bound for p in result.parts),
     )
     return result
