@@ -118,6 +118,8 @@ def test_config_rejects_no_relaxation_thread_and_a_negative_branch_depth():
 def test_config_rejects_a_negative_improvement_gap():
     with pytest.raises(InputError, match="improvement_gap must be a non-negative finite number"):
         PushingConfig(improvement_gap=-0.1)
+    with pytest.raises(InputError, match="refine_gap must be None or a non-negative finite number"):
+        PushingConfig(refine_gap=math.nan)
 
 
 @pytest.mark.parametrize("localize", [("contact_points",), ("contact_point", "contact_point")])
@@ -196,7 +198,7 @@ def test_batch_keeps_going_and_reports_failures(tmp_path):
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary[1]["plan"] and check_plan_file(tmp_path / "out" / summary[1]["plan"]) == []
     assert set(summary[1]) >= {"slider", "start", "goal", "success", "lower_bound", "cost", "gap", "times", "plan", "error"}
-    assert set(summary[1]["times"]) == {"build", "relax", "round", "bound", "total"}
+    assert set(summary[1]["times"]) == {"build", "relax", "round", "refine", "bound", "total"}
 
 
 def test_solver_failure_is_reported_not_raised(monkeypatch):
@@ -284,6 +286,40 @@ def test_localizing_whole_contact_sequences_bounds_at_least_as_high():
     labels = split.stats["localize"]["branches"]
     assert labels and all(len(label.rstrip(".").split("-")) == 3 or not label.endswith("...") for label in labels)
     assert split.lower_bound <= split.cost * (1 + 1e-5) and check_plan(split.document) == []  # the bound can be exact
+
+
+def test_refining_a_large_gap_gives_the_split_bound_and_never_a_dearer_plan(monkeypatch):
+    import contactplan.pushing.planner as planner
+
+    def plan_with(**options):
+        config = PushingConfig(max_contacts=3, num_paths=2, **options)
+        return PushingPlanner().plan(PushingProblem(standard_slider("triangle"), [0.08, -0.06, 2.5], [0, 0, 0], config=config))
+
+    sweeping, swept = [], []
+    real_sample, real_sweep = planner.sample_paths, PushingPlanner._sweep
+
+    def recording(graph, source, target, solution, *args):
+        if sweeping:
+            swept.append(solution.lower_bound)
+        return real_sample(graph, source, target, solution, *args)
+
+    def sweep(self, problem, mg, sources, tried, lower_bound, attempts, best):
+        sweeping.append(best[1].cost)
+        return real_sweep(self, problem, mg, sources, tried, lower_bound, attempts, best)
+
+    plain, split = plan_with(refine_gap=None), plan_with(refine_gap=None, localize_split=True)
+    monkeypatch.setattr(planner, "sample_paths", recording)
+    monkeypatch.setattr(PushingPlanner, "_sweep", sweep)
+    refined = plan_with(refine_gap=0.1)
+    assert plain.gap > 0.2 and plain.stats["refined"] == {}
+    assert refined.stats["refined"]["bound_before"] == pytest.approx(plain.lower_bound, rel=1e-9)
+    assert refined.lower_bound == pytest.approx(split.lower_bound, rel=1e-5) and refined.lower_bound > plain.lower_bound * (1 + 1e-3)
+    assert refined.cost <= plain.cost * (1 + 1e-9) and refined.lower_bound <= refined.cost
+    assert check_plan(refined.document) == []
+    # the sweep drew paths only from the parts whose bound lies below the plan in hand, from each once
+    below = [bound for bound in refined.stats["branch_bounds"].values() if bound < sweeping[0]]
+    assert sweeping == [pytest.approx(plain.cost, rel=1e-9)] and sorted(swept) == sorted(below)
+    assert 1 <= refined.stats["refined"]["swept"] <= len(below) < len(refined.stats["branch_bounds"])
 
 
 def test_parallel_rounding_gives_the_serial_plan():

@@ -14,6 +14,8 @@ hold a localized bound below it: the result is the bound of localizing every bra
 the cost of the few branches whose plain bound lies below it (box 0–3 and 13: 1–2 of 16).
 With ``localize_split`` a branch is localized as one part per whole contact sequence it
 holds, which is tighter still (a flow cannot split between those sequences either).
+:func:`refine_branches` does the same afterwards, on a relaxation already localized by
+branches: the planner calls it only where the plan's gap is large (``refine_gap``).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import math
 import time
 from dataclasses import dataclass, field, replace
 
-from contactplan.errors import SolverError
+from contactplan.errors import InputError, SolverError
 from contactplan.gcs.graph import ConvexGraph
 from contactplan.gcs.shortest_path import RelaxedSolution, solve_relaxations
 from contactplan.pushing.graph import SOURCE, TARGET, BranchBuilder, ModeGraph, branch_label, localized_variables
@@ -69,10 +71,13 @@ class BranchRelaxation:
     Attributes:
         parts: the relaxed parts.
         localize: the localized face-mode variables.
+        builder: the builder of the localized parts (None where every branch was
+            localized up front).
     """
 
     parts: list[RelaxedBranch]
     localize: tuple[str, ...] = ()
+    builder: BranchBuilder | None = None
 
 
 SCREENING_SLACK = 10.0
@@ -110,25 +115,46 @@ def relax_branches(problem: PushingProblem, branches: list[ModeGraph], depth: in
         for b, s in zip(branches, screened)
     ]
     builder = BranchBuilder(problem, depth)
-    return _localize_least(problem, builder, BranchRelaxation(parts, builder.localize), split)
+    return _localize_least(problem, BranchRelaxation(parts, builder.localize, builder), split)
 
 
-def _localize_least(problem: PushingProblem, builder: BranchBuilder, result: BranchRelaxation, split: bool) -> BranchRelaxation:
-    """Localize the parts holding the least bound of ``result`` until it is a localized one."""
+def refine_branches(problem: PushingProblem, relaxation: BranchRelaxation) -> BranchRelaxation:
+    """Localize the parts holding the least bound of a lazily localized ``relaxation`` per
+    whole contact sequence (as with ``localize_split``), until the least bound is a whole
+    sequence's. Each part's bound only rises, so the least bound does too.
+
+    Raises:
+        InputError: ``relaxation`` was localized up front (it has no builder).
+    """
+    if relaxation.builder is None:
+        raise InputError("only a lazily localized relaxation of branches can be refined")
+    return _localize_least(problem, relaxation, split=True)
+
+
+def _localize_least(problem: PushingProblem, result: BranchRelaxation, split: bool) -> BranchRelaxation:
+    """Localize the parts holding the least bound of ``result`` until it is a localized one
+    (with ``split``: a localized whole contact sequence)."""
     cfg = problem.config
+    builder = result.builder
     started = time.perf_counter()
     tried: set[tuple[tuple[int, ...], bool]] = set()
     threads = max(1, cfg.relaxation_threads)
+
+    def done(part: RelaxedBranch) -> bool:
+        if not part.localized:
+            return False
+        return not split or builder.sequences_of(part.prefix, part.exact) == [(part.prefix, part.exact)]
+
     while True:
         parts = sorted(result.parts, key=lambda p: p.bound)
         least = parts[0]
-        if least.localized or (least.prefix, least.exact) in tried or math.isinf(least.bound):
+        if done(least) or (least.prefix, least.exact) in tried or math.isinf(least.bound):
             break
         # The least part, and the next ones while a thread is free: refined together.
-        limit = min((p.bound for p in parts if p.localized or (p.prefix, p.exact) in tried), default=math.inf)
+        limit = min((p.bound for p in parts if done(p) or (p.prefix, p.exact) in tried), default=math.inf)
         batch, sequences = [], []
         for part in parts:
-            if len(sequences) >= threads or part.localized or (part.prefix, part.exact) in tried or part.bound >= limit:
+            if len(sequences) >= threads or done(part) or (part.prefix, part.exact) in tried or part.bound >= limit:
                 break
             batch.append(part)
             sequences += builder.sequences_of(part.prefix, part.exact) if split else [(part.prefix, part.exact)]
@@ -138,7 +164,7 @@ def _localize_least(problem: PushingProblem, builder: BranchBuilder, result: Bra
         try:
             solutions = solve_relaxations(graphs, SOURCE, TARGET, cfg.solver, cfg.relaxation_threads, preprocessing=False)
         except SolverError as exc:
-            log.warning("localizing branches %s failed (%s): their screened bounds stay", labels, exc)
+            log.warning("localizing branches %s failed (%s): their bounds stay", labels, exc)
             continue
         localized = [RelaxedBranch(*sequence, graph, solution, True) for sequence, graph, solution in zip(sequences, graphs, solutions)]
         result.parts = [p for p in result.parts if all(p is not b for b in batch)] + localized

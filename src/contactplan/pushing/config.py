@@ -187,6 +187,12 @@ class PushingConfig:
             (0.35: on the public instances a round pays off on the T and the convex
             sliders and rarely on the box, whose median time it would push past 5 s at
             0.2; see benchmarks/RESULTS.md).
+        refine_gap: gap (cost − bound) / bound above which, after the rounding, the
+            branches holding the least bound are localized again per whole contact
+            sequence (:func:`~contactplan.pushing.branch_bounds.refine_branches`: the
+            bound of ``localize_split``, spent only where the gap is large) and then the
+            likeliest untried path of every part whose bound lies below the plan's cost
+            is rounded. None: neither.
         path_bound_max_paths: 0 (default): the plan's lower bound is the GCS
             relaxation's. N > 0: when the graph has at most N source–target paths, the
             convex restriction of every path is solved as well and the least of their
@@ -227,6 +233,7 @@ class PushingConfig:
     exclusion_rounds: int = 3
     improvement_rounds: int = 1
     improvement_gap: float = 0.35
+    refine_gap: float | None = 0.1
     path_bound_max_paths: int = 0
     pusher_speed_mps: float = 0.1
     seed: int = 0
@@ -267,6 +274,8 @@ class PushingConfig:
             )
         if not (isinstance(self.improvement_gap, (int, float)) and math.isfinite(self.improvement_gap) and self.improvement_gap >= 0):
             raise InputError(f"PushingConfig.improvement_gap must be a non-negative finite number; got {self.improvement_gap!r}.")
+        if self.refine_gap is not None and not (isinstance(self.refine_gap, (int, float)) and math.isfinite(self.refine_gap) and self.refine_gap >= 0):
+            raise InputError(f"PushingConfig.refine_gap must be None or a non-negative finite number; got {self.refine_gap!r}.")
         if self.integration not in ("euler", "trapezoidal"):
             raise InputError(f"PushingConfig.integration must be 'euler' or 'trapezoidal'; got {self.integration!r}.")
         if self.nlp_solver not in ("snopt", "ipopt"):

@@ -10,6 +10,10 @@
               valid one is kept. If none is valid, or the plan's gap is above
               ``improvement_gap``, the relaxation is solved again without the contacts
               tried and the new paths are rounded (the bound stays the first one).
+   refine -- if the gap is still above ``refine_gap``, the branches holding the least
+              bound are localized again per whole contact sequence (the bound rises), and
+              the likeliest untried path of every part whose bound lies below the plan's
+              cost is rounded (a sweep over the parts that may hold a cheaper plan).
 4. bound  -- optionally (``path_bound_max_paths``), on a graph with few paths, the
               restriction of every path: their least cost replaces the relaxation's bound.
 """
@@ -35,7 +39,7 @@ from contactplan.gcs.shortest_path import (
     solve_relaxations,
 )
 from contactplan.pushing.checker import check_plan
-from contactplan.pushing.branch_bounds import relax_branches
+from contactplan.pushing.branch_bounds import BranchRelaxation, refine_branches, relax_branches
 from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_branches, build_mode_graph
 from contactplan.pushing.plan import Plan, physical_knots, problem_header
 from contactplan.pushing.problem import PushingProblem
@@ -90,7 +94,7 @@ class PushingPlanner:
         t_build = time.perf_counter() - t0
 
         log.info("[2/3] solving the GCS relaxation (%d vertices, %d edges%s)", mg.size["vertices"], mg.size["edges"], f", {len(mg.branches)} branches" if branched else "")
-        mg, relaxed, sources, branch_bounds, localize = self._relax(problem, mg)
+        mg, relaxation, (relaxed, sources, branch_bounds, localize) = self._relax(problem, mg)
         t_relax = time.perf_counter() - t0 - t_build
 
         attempts: list[dict] = []
@@ -118,7 +122,19 @@ class PushingPlanner:
             best = self._round_new_paths(problem, mg, flows, cfg.num_paths, seed, tried, relaxed.lower_bound, attempts, best)
         for graph in mg.graphs:
             graph.allow_all()
-        t_round = time.perf_counter() - t0 - t_build - t_relax
+        refined: dict = {}
+        t_refine = 0.0
+        if best is not None and cfg.refine_gap is not None and best[2]["gap"] > cfg.refine_gap:
+            refined["bound_before"] = relaxed.lower_bound
+            if relaxation is not None and relaxation.builder is not None:
+                started = time.perf_counter()
+                log.info("[3/3] rounding: gap %.1f %% > %.1f %%, localizing the least branches per contact sequence", 100 * best[2]["gap"], 100 * cfg.refine_gap)
+                relaxed, sources, branch_bounds, localize = self._summary(refine_branches(problem, relaxation))
+                best = self._with_bound(best, relaxed.lower_bound)
+                t_refine = time.perf_counter() - started
+            if best[2]["gap"] > cfg.refine_gap:
+                best, refined["swept"] = self._sweep(problem, mg, sources, tried, relaxed.lower_bound, attempts, best)
+        t_round = time.perf_counter() - t0 - t_build - t_relax - t_refine
         if best is None:
             outcomes = Counter(a.get("nlp", f"restriction:{a['restriction']}") for a in attempts)
             raise SolverError(
@@ -130,13 +146,14 @@ class PushingPlanner:
             )
         candidate, polished, document = best
         bounds = self._bounds(problem, mg, [graph for graph, _ in sources], relaxed.lower_bound, attempts, document)
-        t_bound = time.perf_counter() - t0 - t_build - t_relax - t_round
+        t_bound = time.perf_counter() - t0 - t_build - t_relax - t_round - t_refine
         document["stats"] = {
-            "times": {"build": t_build, "relax": t_relax, "round": t_round, "bound": t_bound, "total": time.perf_counter() - t0},
+            "times": {"build": t_build, "relax": t_relax, "round": t_round, "refine": t_refine, "bound": t_bound, "total": time.perf_counter() - t0},
             "bounds": bounds,
             "branch_bounds": branch_bounds,
             "relaxation_status": relaxed.status,
             "improvement_rounds": improvements,
+            "refined": refined,
             "restriction_cost": candidate.cost,
             "nlp_solver": polished.solver,
             "nlp_status": polished.status,
@@ -219,10 +236,8 @@ class PushingPlanner:
     def _relax(problem, mg):
         """The first relaxation: of the graph, or of the branches of a forest at once.
 
-        Returns (the mode graph to round on, the relaxed solution holding the bound and
-        status, [(graph, solution)] to draw paths from in this order, {branch label:
-        bound}, {"variables": localized variables, "branches": labels of the localized
-        branches}). The bound of the branches is the least of theirs (the paths of the
+        Returns (the mode graph to round on, the :class:`BranchRelaxation` of its branches
+        or None, and :meth:`_summary` of the relaxation). The bound of the branches is the least of theirs (the paths of the
         tree split among them); infeasible branches hold no path. With
         ``localize_lazily`` the branches holding the least bound are then localized
         (:func:`~contactplan.pushing.branch_bounds.relax_branches`); paths are drawn from
@@ -241,19 +256,35 @@ class PushingPlanner:
                 log.warning("a branch failed (%s): relaxing the whole tree", exc)
                 mg = build_mode_graph(problem)
             else:
-                parts = relaxation.parts
-                if all(p.solution is None for p in parts):
+                if all(p.solution is None for p in relaxation.parts):
                     raise InfeasibleProblemError("the GCS relaxation is infeasible in every branch: the goal cannot be reached", status="infeasible")
-                localized = {"variables": list(relaxation.localize), "branches": [p.label for p in parts if p.localized]}
-                solved = sorted((p for p in parts if p.solution is not None), key=lambda p: p.bound)
-                named = {p.label: p.bound for p in parts}
-                best = solved[0].solution
-                relaxed = RelaxedSolution(best.lower_bound, best.flows, best.result, sum(p.solution.solve_time_s for p in solved), best.status)
-                least = sorted(named.items(), key=lambda kv: kv[1])[:4]
-                log.info("%d branches, the least bounds: %s", len(parts), ", ".join(f"{name} {bound:.5g}" for name, bound in least))
-                return mg, relaxed, [(p.graph, p.solution) for p in solved], named, localized
+                return mg, relaxation, PushingPlanner._summary(relaxation)
         relaxed = solve_relaxation(mg.graph, SOURCE, TARGET, cfg.solver, preprocessing=cfg.graph_layout != "tree")
-        return mg, relaxed, [(mg.graph, relaxed)], {}, {"variables": list(mg.localize), "branches": []}
+        return mg, None, (relaxed, [(mg.graph, relaxed)], {}, {"variables": list(mg.localize), "branches": []})
+
+    @staticmethod
+    def _summary(relaxation: BranchRelaxation):
+        """(the relaxed solution holding the least bound, with the status of its part and
+        the solve time of all, [(graph, solution)] of the feasible parts in the order of
+        their bounds, {part label: bound}, {"variables": localized variables, "branches":
+        labels of the localized parts}) of a relaxation of branches."""
+        parts = relaxation.parts
+        localized = {"variables": list(relaxation.localize), "branches": [p.label for p in parts if p.localized]}
+        solved = sorted((p for p in parts if p.solution is not None), key=lambda p: p.bound)
+        named = {p.label: p.bound for p in parts}
+        best = solved[0].solution
+        relaxed = RelaxedSolution(best.lower_bound, best.flows, best.result, sum(p.solution.solve_time_s for p in solved), best.status)
+        least = sorted(named.items(), key=lambda kv: kv[1])[:4]
+        log.info("%d parts, the least bounds: %s", len(parts), ", ".join(f"{name} {bound:.5g}" for name, bound in least))
+        return relaxed, [(p.graph, p.solution) for p in solved], named, localized
+
+    @staticmethod
+    def _with_bound(best, lower_bound: float):
+        """``best`` (candidate, polished, document) certified by ``lower_bound`` instead."""
+        candidate, polished, document = best
+        gap = (document["cost"] - lower_bound) / abs(lower_bound)
+        log.info("[3/3] rounding: lower bound %.5g → %.5g, gap %.1f %%", document["lower_bound"], lower_bound, 100 * gap)
+        return candidate, polished, {**document, "lower_bound": lower_bound, "gap": gap}
 
     @staticmethod
     def _exclude_tried(problem, mg, tried, label):
@@ -297,17 +328,40 @@ class PushingPlanner:
         tried.update(paths)
         return self._round(problem, mg, lower_bound, paths, attempts, best)
 
-    def _round(self, problem, mg, lower_bound, paths, attempts, best):
+    def _sweep(self, problem, mg, sources, tried, lower_bound, attempts, best):
+        """Round the likeliest untried path of every part whose bound lies below the cost U
+        of the plan in hand; returns (the best plan, the number of paths swept).
+
+        A part with L_b ≥ U holds no cheaper plan, nor does a path whose restriction costs
+        at least U (the restriction bounds the path's cost from below); of the rest, the
+        ``num_paths`` cheapest restrictions are polished. Box 13: the first paths all come
+        from the branches of contacts 2 → 3 (plan 27.38) while the cheapest plan, 24.12,
+        pushes on faces 0 and 3 (benchmarks/RESULTS.md).
+        """
+        cfg = problem.config
+        ceiling = best[1].cost
+        paths: list[tuple[str, ...]] = []
+        for graph, solution in sources:
+            if solution.lower_bound >= ceiling:
+                continue
+            fresh = [p for p in sample_paths(graph, SOURCE, TARGET, solution, cfg.num_paths, cfg.seed) if p not in tried and p not in paths]
+            paths += fresh[:1]
+        tried.update(paths)
+        log.info("[3/3] rounding: the likeliest untried path of %d parts below the plan's cost %.5g", len(paths), ceiling)
+        return self._round(problem, mg, lower_bound, paths, attempts, best, limit=cfg.num_paths), len(paths)
+
+    def _round(self, problem, mg, lower_bound, paths, attempts, best, limit: int | None = None):
         """Restrict, polish and check each path; return the best (candidate, polished, document).
 
         The restriction cost bounds a path's polished cost from below, so paths whose
-        restriction is no cheaper than the best plan so far are not polished.
+        restriction is no cheaper than the best plan so far are not polished; with
+        ``limit``, at most that many are, the cheapest restrictions first.
         """
         cfg = problem.config
         restricted = restrict_all([(mg.graph_of(p), p) for p in paths], cfg.solver, cfg.rounding_threads)
         candidates = sorted(restricted, key=lambda c: c.cost)
         bound = best[1].cost if best is not None else float("inf")
-        hopeful = [c for c in candidates if np.isfinite(c.cost) and c.cost < bound]
+        hopeful = [c for c in candidates if np.isfinite(c.cost) and c.cost < bound][:limit]
         polished = dict(zip((c.vertices for c in hopeful), polish_all(problem, mg, hopeful, bound)))
         records = {}
         for candidate in candidates:
