@@ -181,3 +181,29 @@ def test_a_branch_splits_into_the_whole_contact_sequences_it_holds():
     parent = set(all_paths(builder.build((0, 1), False).graph, SOURCE, TARGET))
     parts = [set(all_paths(builder.build(*sequence).graph, SOURCE, TARGET)) for sequence in sequences]
     assert sum(map(len, parts)) == len(parent) and set().union(*parts) == parent
+
+
+def test_heading_sectors_copy_the_joint_faces_and_bound_at_least_as_high():
+    from contactplan.gcs import all_paths, solve_relaxations
+    from contactplan.pushing.graph import BranchBuilder, plain_path
+
+    problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(max_contacts=3, localize=()))
+    builder = BranchBuilder(problem, 2)
+    plain, sectored = builder.build((0, 1, 2), False), builder.build((0, 1, 2), False, sectors=2)
+    copies = sorted(name for name in sectored.graph.vertices if "~h" in name)
+    assert copies == ["face_0_t0~h0", "face_0_t0~h1", "face_2_t0-1-2_last~h0", "face_2_t0-1-2_last~h1"]
+    # Every plain path once per pair of arcs (first contact's last knot, last contact's first knot).
+    plain_paths = Counter(all_paths(plain.graph, SOURCE, TARGET))
+    mapped = Counter(plain_path(p) for p in all_paths(sectored.graph, SOURCE, TARGET))
+    assert set(mapped) == set(plain_paths) and set(mapped.values()) == {4}
+    # The arcs split the headings one push can reach from the start (first contact) or the goal (last).
+    reach = 2 * problem.config.max_step_rotation_rad
+    for name, heading, knot in (("face_0_t0", START[2], 2), ("face_2_t0-1-2_last", 0.0, 0)):
+        arcs = sorted(sectored.modes[f"{name}~h{j}"].heading_arc for j in range(2))
+        assert [a[0] for a in arcs] == [knot, knot] and all(a[2] == pytest.approx(reach / 2) for a in arcs)
+        assert [a[1] for a in arcs] == pytest.approx([heading - reach / 2, heading + reach / 2])
+        assert plain.modes[name].heading_arc is None and arcs[0][1] + arcs[0][2] == pytest.approx(arcs[1][1] - arcs[1][2], abs=1e-12)
+    low, high = solve_relaxations([plain.graph, sectored.graph], SOURCE, TARGET, SolverChoice(), preprocessing=False)
+    # Tighter than the plain relaxation (and than some plain restrictions), below every sectored one.
+    best = min(restrict(sectored.graph, p, SolverChoice()).cost for p in all_paths(sectored.graph, SOURCE, TARGET))
+    assert low.lower_bound * (1 + 1e-4) <= high.lower_bound <= best * (1 + 1e-5)

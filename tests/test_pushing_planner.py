@@ -310,7 +310,7 @@ def test_refining_a_large_gap_gives_the_split_bound_and_never_a_dearer_plan(monk
     plain, split = plan_with(refine_gap=None), plan_with(refine_gap=None, localize_split=True)
     monkeypatch.setattr(planner, "sample_paths", recording)
     monkeypatch.setattr(PushingPlanner, "_sweep", sweep)
-    refined = plan_with(refine_gap=0.1)
+    refined = plan_with(refine_gap=0.1, refine_sectors=1)
     assert plain.gap > 0.2 and plain.stats["refined"] == {}
     assert refined.stats["refined"]["bound_before"] == pytest.approx(plain.lower_bound, rel=1e-9)
     assert refined.lower_bound == pytest.approx(split.lower_bound, rel=1e-5) and refined.lower_bound > plain.lower_bound * (1 + 1e-3)
@@ -320,6 +320,9 @@ def test_refining_a_large_gap_gives_the_split_bound_and_never_a_dearer_plan(monk
     below = [bound for bound in refined.stats["branch_bounds"].values() if bound < sweeping[0]]
     assert sweeping == [pytest.approx(plain.cost, rel=1e-9)] and sorted(swept) == sorted(below)
     assert 1 <= refined.stats["refined"]["swept"] <= len(below) < len(refined.stats["branch_bounds"])
+    monkeypatch.undo()
+    sectors = plan_with(refine_gap=0.1, refine_sectors=2)  # the joints' headings split in two arcs: higher still
+    assert refined.lower_bound * (1 + 1e-3) <= sectors.lower_bound <= sectors.cost and check_plan(sectors.document) == []
 
 
 def test_parallel_rounding_gives_the_serial_plan():

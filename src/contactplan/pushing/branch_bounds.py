@@ -44,6 +44,7 @@ class RelaxedBranch:
         graph: the graph relaxed.
         solution: its relaxed solution, None where infeasible.
         localized: whether ``graph`` is localized.
+        sectors: arcs of the heading its joints are split into (1: none).
     """
 
     prefix: tuple[int, ...]
@@ -51,6 +52,7 @@ class RelaxedBranch:
     graph: ConvexGraph
     solution: RelaxedSolution | None
     localized: bool = False
+    sectors: int = 1
 
     @property
     def bound(self) -> float:
@@ -118,22 +120,25 @@ def relax_branches(problem: PushingProblem, branches: list[ModeGraph], depth: in
     return _localize_least(problem, BranchRelaxation(parts, builder.localize, builder), split)
 
 
-def refine_branches(problem: PushingProblem, relaxation: BranchRelaxation) -> BranchRelaxation:
+def refine_branches(problem: PushingProblem, relaxation: BranchRelaxation, sectors: int = 1) -> BranchRelaxation:
     """Localize the parts holding the least bound of a lazily localized ``relaxation`` per
-    whole contact sequence (as with ``localize_split``), until the least bound is a whole
-    sequence's. Each part's bound only rises, so the least bound does too.
+    whole contact sequence (as with ``localize_split``), with ``sectors`` arcs of the
+    heading at the joints (:meth:`~contactplan.pushing.graph.BranchBuilder.build`), until
+    the least bound is such a part's. Each part's bound only rises, so the least bound
+    does too.
 
     Raises:
         InputError: ``relaxation`` was localized up front (it has no builder).
     """
     if relaxation.builder is None:
         raise InputError("only a lazily localized relaxation of branches can be refined")
-    return _localize_least(problem, relaxation, split=True)
+    return _localize_least(problem, relaxation, split=True, sectors=sectors)
 
 
-def _localize_least(problem: PushingProblem, result: BranchRelaxation, split: bool) -> BranchRelaxation:
+def _localize_least(problem: PushingProblem, result: BranchRelaxation, split: bool, sectors: int = 1) -> BranchRelaxation:
     """Localize the parts holding the least bound of ``result`` until it is a localized one
-    (with ``split``: a localized whole contact sequence)."""
+    (with ``split``: a localized whole contact sequence; with ``sectors``: of that many
+    heading arcs)."""
     cfg = problem.config
     builder = result.builder
     started = time.perf_counter()
@@ -141,7 +146,7 @@ def _localize_least(problem: PushingProblem, result: BranchRelaxation, split: bo
     threads = max(1, cfg.relaxation_threads)
 
     def done(part: RelaxedBranch) -> bool:
-        if not part.localized:
+        if not part.localized or part.sectors < sectors:
             return False
         return not split or builder.sequences_of(part.prefix, part.exact) == [(part.prefix, part.exact)]
 
@@ -159,14 +164,14 @@ def _localize_least(problem: PushingProblem, result: BranchRelaxation, split: bo
             batch.append(part)
             sequences += builder.sequences_of(part.prefix, part.exact) if split else [(part.prefix, part.exact)]
         tried.update((p.prefix, p.exact) for p in batch)
-        graphs = [builder.build(*sequence).graph for sequence in sequences]
+        graphs = [builder.build(*sequence, sectors=sectors).graph for sequence in sequences]
         labels = [p.label for p in batch]
         try:
             solutions = solve_relaxations(graphs, SOURCE, TARGET, cfg.solver, cfg.relaxation_threads, preprocessing=False)
         except SolverError as exc:
             log.warning("localizing branches %s failed (%s): their bounds stay", labels, exc)
             continue
-        localized = [RelaxedBranch(*sequence, graph, solution, True) for sequence, graph, solution in zip(sequences, graphs, solutions)]
+        localized = [RelaxedBranch(*sequence, graph, solution, True, sectors) for sequence, graph, solution in zip(sequences, graphs, solutions)]
         result.parts = [p for p in result.parts if all(p is not b for b in batch)] + localized
         log.info("branches %s localized: least bound %.5g", labels, min(p.bound for p in localized))
     log.info(

@@ -193,6 +193,14 @@ class PushingConfig:
             bound of ``localize_split``, spent only where the gap is large) and then the
             likeliest untried path of every part whose bound lies below the plan's cost
             is rounded. None: neither.
+        refine_sectors: in that refinement, the first contact's going vertex and every
+            last contact after another one are copied once per arc of the slider's
+            heading at their joint with the next (previous) contact, the arcs splitting
+            evenly the headings one push can reach from the start (goal) heading
+            (:meth:`~contactplan.pushing.graph.BranchBuilder.build`). The relaxation of
+            the disjunction is tighter than one relaxation of the whole range: two
+            pushes with large turns lose what one relaxation of the joint's pose cannot
+            see (benchmarks/moment_study.py). 1: no copies.
         path_bound_max_paths: 0 (default): the plan's lower bound is the GCS
             relaxation's. N > 0: when the graph has at most N source–target paths, the
             convex restriction of every path is solved as well and the least of their
@@ -234,12 +242,13 @@ class PushingConfig:
     improvement_rounds: int = 1
     improvement_gap: float = 0.35
     refine_gap: float | None = 0.1
+    refine_sectors: int = 2
     path_bound_max_paths: int = 0
     pusher_speed_mps: float = 0.1
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1), ("max_histories", 1), ("route_slack", 0), ("rounding_threads", 1), ("relaxation_threads", 1), ("branch_depth", 0), ("exclusion_rounds", 0), ("improvement_rounds", 0), ("path_bound_max_paths", 0), ("snopt_major_iterations", 1)):
+        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1), ("max_histories", 1), ("route_slack", 0), ("rounding_threads", 1), ("relaxation_threads", 1), ("branch_depth", 0), ("exclusion_rounds", 0), ("improvement_rounds", 0), ("path_bound_max_paths", 0), ("snopt_major_iterations", 1), ("refine_sectors", 1)):
             value = getattr(self, name)
             if name == "max_contacts" and value is None:
                 continue

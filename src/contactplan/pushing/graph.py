@@ -205,7 +205,8 @@ class _Builder:
         self._cache = ProgramCache()
         self.new_graph()
         self.faces = [m for m in face_modes(problem) if m.face in self.region_of_face]
-        self._relaxed: dict[tuple[int, bool, bool], tuple[FaceContactMode, object, VertexProgram]] = {}
+        self._relaxed: dict[tuple, tuple[FaceContactMode, object, VertexProgram]] = {}
+        self.sectors = 1
         self._free: dict[tuple[int, str | None], tuple[NonCollisionMode, VertexProgram]] = {}
         self.count = contact_budget(cfg, len(self.faces))
         self.localize = localized_variables(cfg, depth) if localize is None else tuple(localize)
@@ -240,19 +241,20 @@ class _Builder:
         """
         return [self.add_face(m, m.name + tag, first, last) for m in self.faces]
 
-    def add_face(self, base: FaceContactMode, name: str, first: bool, last: bool) -> FaceContactMode:
+    def add_face(self, base: FaceContactMode, name: str, first: bool, last: bool, arc: tuple[int, float, float] | None = None) -> FaceContactMode:
         """A vertex ``name`` for the contact mode ``base``, its QCQP relaxed once per variant.
 
-        Vertices of the same face and the same fixed knots share one relaxed program (one
+        Vertices of the same face, the same fixed knots and the same heading ``arc``
+        (:attr:`FaceContactMode.heading_arc`) share one relaxed program (one
         ``VertexProgram``); the graph gives each vertex its own copy of the variables.
         """
         from pydrake.solvers import MathematicalProgram
 
-        key = (base.face, first, last)
+        key = (base.face, first, last, arc)
         if key not in self._relaxed:
             first_pose = tuple(self.ports["start"][:4]) if first else None
             last_pose = tuple(self.ports["goal"][:4]) if last else None
-            mode = replace(base, first_pose=first_pose, last_pose=last_pose)
+            mode = replace(base, first_pose=first_pose, last_pose=last_pose, heading_arc=arc)
             prog = MathematicalProgram()
             variables = mode.add_to(prog, redundant=True)
             relaxation = relax(prog, mode.groups(variables), self.cfg.relaxation)
@@ -337,6 +339,19 @@ class _Builder:
                     g.add_edge(names[rf[fj.face]], fj.name)
 
 
+    def heading_arcs(self, port: str, knot: int) -> list[tuple[int, float, float] | None]:
+        """``self.sectors`` arcs of equal width covering every heading the slider can have
+        at ``knot`` of a push that starts (``port`` "start") or ends ("goal") at that
+        port's pose: within (knots_face − 1) · max_step_rotation_rad of its heading, as
+        (knot, θ_mid, half-width); [None] for one sector."""
+        if self.sectors <= 1:
+            return [None]
+        c, s = self.ports[port][2:4]
+        centre = float(np.arctan2(s, c))
+        reach = min(np.pi, (self.cfg.knots_face - 1) * self.cfg.max_step_rotation_rad)
+        half = reach / self.sectors
+        return [(knot, centre - reach + (2 * j + 1) * half, half) for j in range(self.sectors)]
+
     def routes(self, start: int, slack: int) -> list[tuple[int, ...]]:
         """Simple region paths from ``start`` at most ``slack`` regions longer than the shortest.
 
@@ -365,11 +380,12 @@ class _Builder:
             stack.extend(path + (l,) for l in neighbours[path[-1]] if l not in path)
         return found
 
-    def trie(self, source: str, root: int, targets: set[int], tag: str, pose: str | None = None) -> dict[tuple[int, ...], str]:
+    def trie(self, source: str | list[str], root: int, targets: set[int], tag: str, pose: str | None = None) -> dict[tuple[int, ...], str]:
         """Region vertices for every route prefix from region ``root`` to a region of ``targets``.
 
-        ``source`` feeds the root; each route prefix has its own vertex, so flows only
-        split along the trie and never merge. Returns {route: vertex name}.
+        ``source`` (or each of several: the copies of one face vertex) feeds the root; each
+        route prefix has its own vertex, so flows only split along the trie and never
+        merge. Returns {route: vertex name}.
         """
         g = self.mg.graph
         routes = self.routes(root, self.cfg.route_slack)
@@ -378,7 +394,8 @@ class _Builder:
         for route in sorted(useful, key=len):
             names[route] = self.add_free(f"free_{tag}_r{'-'.join(map(str, route))}", route[-1], pose)
             if len(route) == 1:
-                g.add_edge(source, names[route], port_u="state" if source == SOURCE else "last")
+                for u in [source] if isinstance(source, str) else source:
+                    g.add_edge(u, names[route], port_u="state" if u == SOURCE else "last")
             else:
                 g.add_edge(names[route[:-1]], names[route])
         return names
@@ -414,26 +431,43 @@ class _Builder:
         g, rf = self.mg.graph, self.region_of_face
         tag = "-".join(map(str, history))
         first, n = len(history) == 1, len(history)
-        final = self.add_face(base, f"face_{base.face}_t{tag}_last", first, True) if n >= len(prefix) else None
-        going = None
+        finals, goings = [], []
+        if n >= len(prefix):
+            arcs = self.heading_arcs("goal", 0) if n > 1 else [None]
+            finals = [self.add_face(base, sector_name(f"face_{base.face}_t{tag}_last", j, arcs), first, True, arc) for j, arc in enumerate(arcs)]
         if n < count and not (exact and n == len(prefix)):
-            going = self.add_face(base, f"face_{base.face}_t{tag}", first, False)
+            arcs = self.heading_arcs("start", self.cfg.knots_face - 1) if n == 1 else [None]
+            goings = [self.add_face(base, sector_name(f"face_{base.face}_t{tag}", j, arcs), first, False, arc) for j, arc in enumerate(arcs)]
         for route, name in entries.items():
             if route[-1] == rf[base.face]:
-                for v in (final, going):
-                    if v is not None:
-                        g.add_edge(name, v.name)
-        if final is not None:
-            retreat = self.trie(final.name, rf[base.face], set(self.goal_regions), f"end_t{tag}", "goal")
+                for v in finals + goings:
+                    g.add_edge(name, v.name)
+        if finals:
+            retreat = self.trie([v.name for v in finals], rf[base.face], set(self.goal_regions), f"end_t{tag}", "goal")
             for route, name in retreat.items():
                 if route[-1] in self.goal_regions:
                     g.add_edge(name, TARGET, port_v="state")
-        if going is None:
+        if not goings:
             return
         nexts = [f for f in self.faces if f.face != base.face and (n >= len(prefix) or f.face == prefix[n])]
-        exits = self.trie(going.name, rf[base.face], {rf[f.face] for f in nexts}, f"t{tag}")
+        exits = self.trie([v.name for v in goings], rf[base.face], {rf[f.face] for f in nexts}, f"t{tag}")
         for nxt in nexts:
             self.wire_history(nxt, history + (nxt.face,), exits, count, prefix, exact)
+
+
+SECTOR_MARK = "~h"
+"""Separates a face vertex's name from the index of its heading arc (:func:`sector_name`)."""
+
+
+def sector_name(name: str, index: int, arcs: list) -> str:
+    """``name``, or for one of several heading arcs ``name~h<index>``."""
+    return name if len(arcs) == 1 else f"{name}{SECTOR_MARK}{index}"
+
+
+def plain_path(path: tuple[str, ...]) -> tuple[str, ...]:
+    """``path`` with each heading-arc copy named as the vertex it copies (the path of the
+    plain branches that the rounding restricts)."""
+    return tuple(name.split(SECTOR_MARK)[0] for name in path)
 
 
 def face_histories(num_faces: int, contacts: int) -> int:
@@ -555,12 +589,16 @@ class BranchBuilder:
                 out += self.sequences_of(prefix + (face,), False)
         return out
 
-    def build(self, prefix: tuple[int, ...], exact: bool) -> ModeGraph:
-        """The branch of the paths whose contacts start with ``prefix`` (are exactly it)."""
+    def build(self, prefix: tuple[int, ...], exact: bool, sectors: int = 1) -> ModeGraph:
+        """The branch of the paths whose contacts start with ``prefix`` (are exactly it);
+        with ``sectors`` > 1 the first contact's going vertex and every final vertex after
+        another contact are copied once per arc of the heading at their joint
+        (:meth:`_Builder.heading_arcs`)."""
         builder = self._builder
         if not self._fresh:
             builder.new_graph()
         self._fresh = False
+        builder.sectors = sectors
         builder.wire_tree(builder.count, prefix, exact)
         branch = _finish(builder, builder.count)
         branch.branch = (prefix, exact)

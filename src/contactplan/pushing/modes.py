@@ -161,6 +161,10 @@ class FaceContactMode:
         integration: ``"euler"``: p_{k+1} − p_k = R_k λ_k (the talk's); ``"trapezoidal"``:
             p_{k+1} − p_k = ½ (R_k + R_{k+1}) λ_k, the direction of the chord of a push
             with a force fixed in the slider frame (Euler's is off by half the turn).
+        heading_arc: (k, θ_mid, half-width) when the slider's heading at knot k lies on
+            the arc |θ_k − θ_mid| ≤ half-width: on SO(2) that is the chord's half-plane
+            c_k cos θ_mid + s_k sin θ_mid ≥ cos(half-width), a linear row the relaxation
+            multiplies with the others (one copy of the mode per arc of a disjunction).
     """
 
     name: str
@@ -180,6 +184,7 @@ class FaceContactMode:
     first_pose: tuple[float, float, float, float] | None = None
     last_pose: tuple[float, float, float, float] | None = None
     integration: str = "euler"
+    heading_arc: tuple[int, float, float] | None = None
 
     @property
     def tangent(self) -> np.ndarray:
@@ -232,6 +237,9 @@ class FaceContactMode:
             else:
                 p[k] = pose[:2]
                 c[k], s[k] = pose[2], pose[3]
+        if self.heading_arc is not None:
+            k, middle, half = self.heading_arc
+            prog.AddLinearConstraint(math.cos(middle) * c[k] + math.sin(middle) * s[k] >= math.cos(half))
         lam = prog.NewContinuousVariables(K - 1, 2, f"{self.name}_lam")
         a = prog.NewContinuousVariables(1, f"{self.name}_a")[0]
         prog.AddBoundingBoxConstraint(self.contact_range[0], self.contact_range[1], a)

@@ -40,7 +40,7 @@ from contactplan.gcs.shortest_path import (
 )
 from contactplan.pushing.checker import check_plan
 from contactplan.pushing.branch_bounds import BranchRelaxation, refine_branches, relax_branches
-from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_branches, build_mode_graph
+from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph, build_branches, build_mode_graph, plain_path
 from contactplan.pushing.plan import Plan, physical_knots, problem_header
 from contactplan.pushing.problem import PushingProblem
 from contactplan.pushing.rounding import polish_all
@@ -66,6 +66,16 @@ def _tightness(mg: ModeGraph, candidate) -> dict:
         for family, worst in quadratic_equality_violations(relaxation.original, get).items():
             violations[family] = max(violations.get(family, 0.0), worst)
     return {"eigenvalue_ratios": ratios, "max_eigenvalue_ratio": max(ratios, default=0.0), "equality_violation": violations}
+
+
+def _drawn(graph, solution, count: int, seed: int) -> list[tuple[str, ...]]:
+    """Up to ``count`` distinct paths drawn from ``solution``'s flows, most likely first, as
+    paths of the plain branches (:func:`~contactplan.pushing.graph.plain_path`)."""
+    paths = []
+    for path in map(plain_path, sample_paths(graph, SOURCE, TARGET, solution, count, seed)):
+        if path not in paths:
+            paths.append(path)
+    return paths
 
 
 class PushingPlanner:
@@ -129,7 +139,7 @@ class PushingPlanner:
             if relaxation is not None and relaxation.builder is not None:
                 started = time.perf_counter()
                 log.info("[3/3] rounding: gap %.1f %% > %.1f %%, localizing the least branches per contact sequence", 100 * best[2]["gap"], 100 * cfg.refine_gap)
-                relaxed, sources, branch_bounds, localize = self._summary(refine_branches(problem, relaxation))
+                relaxed, sources, branch_bounds, localize = self._summary(refine_branches(problem, relaxation, cfg.refine_sectors))
                 best = self._with_bound(best, relaxed.lower_bound)
                 t_refine = time.perf_counter() - started
             if best[2]["gap"] > cfg.refine_gap:
@@ -321,7 +331,7 @@ class PushingPlanner:
         [(graph, relaxed solution)], the first graph's first, and round them on ``mg``."""
         paths: list[tuple[str, ...]] = []
         for graph, solution in flows:
-            paths += [p for p in sample_paths(graph, SOURCE, TARGET, solution, budget, seed) if p not in tried and p not in paths]
+            paths += [p for p in _drawn(graph, solution, budget, seed) if p not in tried and p not in paths]
             if len(paths) >= budget:
                 break
         paths = paths[:budget]
@@ -344,7 +354,7 @@ class PushingPlanner:
         for graph, solution in sources:
             if solution.lower_bound >= ceiling:
                 continue
-            fresh = [p for p in sample_paths(graph, SOURCE, TARGET, solution, cfg.num_paths, cfg.seed) if p not in tried and p not in paths]
+            fresh = [p for p in _drawn(graph, solution, cfg.num_paths, cfg.seed) if p not in tried and p not in paths]
             paths += fresh[:1]
         tried.update(paths)
         log.info("[3/3] rounding: the likeliest untried path of %d parts below the plan's cost %.5g", len(paths), ceiling)
