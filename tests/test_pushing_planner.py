@@ -410,7 +410,9 @@ def test_cli_flags_reach_the_planner_config():
     assert cfg.pose_moments is False and cfg.path_bound_max_paths == 300 and cfg.localize == ("contact_point",)
     assert cfg.branch_depth == 1 and cfg.localize_lazily is True
     assert _push_config(build_parser().parse_args(base + ["--localize-all"])).localize_lazily is False
+    assert _push_config(build_parser().parse_args(base + ["--refine-gap", "0.2"])).refine_gap == 0.2
+    assert _push_config(build_parser().parse_args(base + ["--refine-gap", "-1"])).refine_gap is None
     default = _push_config(build_parser().parse_args(base))
-    assert default.pose_moments is True and default.localize is None and default.branch_depth == 2
+    assert default.pose_moments is True and default.localize is None and default.branch_depth == 2 and default.refine_gap == 0.1
     never = _push_config(build_parser().parse_args(base + ["--localize", "none"]))
     assert never.localize == ()

@@ -70,6 +70,12 @@ def _add_push(sub) -> None:
         "--path-bound", type=int, default=None, metavar="N",
         help="certify with the restriction of every path when the graph has at most N paths (tighter, ~50–60 ms per path; default off)",
     )
+    p.add_argument(
+        "--refine-gap", type=float, default=None, metavar="G",
+        help="above this gap after rounding (default 0.1), tighten the bound where it is least "
+        "(per contact sequence, heading sectors) and round one path of every part below the plan's cost; "
+        "a negative G: never",
+    )
     p.add_argument("--dense", action="store_true", help="dense (one block per mode) instead of band-sparse SDP")
     p.add_argument(
         "--no-pose-moments", action="store_true",
@@ -107,6 +113,8 @@ def _push_config(args):
         kwargs["max_contacts"] = args.max_contacts
     if args.improve is not None:
         kwargs["improvement_rounds"] = args.improve
+    if args.refine_gap is not None:
+        kwargs["refine_gap"] = None if args.refine_gap < 0 else args.refine_gap
     if args.path_bound is not None:
         kwargs["path_bound_max_paths"] = args.path_bound
     if args.dense:

@@ -15,7 +15,9 @@ the cost of the few branches whose plain bound lies below it (box 0–3 and 13: 
 With ``localize_split`` a branch is localized as one part per whole contact sequence it
 holds, which is tighter still (a flow cannot split between those sequences either).
 :func:`refine_branches` does the same afterwards, on a relaxation already localized by
-branches: the planner calls it only where the plan's gap is large (``refine_gap``).
+branches, and also splits the slider's heading at the joints of each sequence into arcs
+(a disjunction, one copy of the joint's face vertex per arc); the planner calls it only
+where the plan's gap is large (``refine_gap``).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 from contactplan.errors import InputError, SolverError
 from contactplan.gcs.graph import ConvexGraph

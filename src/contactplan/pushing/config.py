@@ -172,8 +172,10 @@ class PushingConfig:
             certify to the optimality tolerance (up to 1.7 s on a box path) and IPOPT
             finishes the path. 400 against 1000 on the 40 box and sugar box instances,
             paired (benchmarks/results/compare_snopt.*): rounding ×0.91 / ×0.82 in
-            median, no plan more expensive. 200 was faster still in an earlier A/B but
-            made one box plan 6 % more expensive.
+            median, no plan more expensive. 200 (default since session 11): on 26 box and
+            sugar box instances run both ways the same plans, and the rounding of the
+            slowest box plans 2.5–2.7 s → 1.4–1.6 s (an earlier A/B, before the sweep of
+            ``refine_gap``, had one box plan 6 % more expensive).
         rounding_threads: convex restrictions and local SNOPT NLPs solved at the same time
             (Drake's SolveInParallel; :func:`~contactplan.gcs.shortest_path.restrict_all`);
             IPOPT, whose MUMPS is not thread-safe, solves one at a time.
@@ -236,7 +238,7 @@ class PushingConfig:
     solver: SolverChoice = field(default_factory=SolverChoice)
     num_paths: int = 5
     nlp_solver: str = "snopt"
-    snopt_major_iterations: int = 400
+    snopt_major_iterations: int = 200
     rounding_threads: int = 2
     exclusion_rounds: int = 3
     improvement_rounds: int = 1
