@@ -2,6 +2,7 @@
 
 from collections import Counter
 
+import numpy as np
 import pytest
 
 from contactplan.gcs.shortest_path import restrict, sample_paths, solve_relaxation
@@ -207,3 +208,32 @@ def test_heading_sectors_copy_the_joint_faces_and_bound_at_least_as_high():
     # Tighter than the plain relaxation (and than some plain restrictions), below every sectored one.
     best = min(restrict(sectored.graph, p, SolverChoice()).cost for p in all_paths(sectored.graph, SOURCE, TARGET))
     assert low.lower_bound * (1 + 1e-4) <= high.lower_bound <= best * (1 + 1e-5)
+
+
+def test_a_heading_arc_needs_a_free_knot():
+    from dataclasses import replace
+
+    from pydrake.solvers import MathematicalProgram
+
+    from contactplan.errors import InputError
+    from contactplan.pushing.graph import face_modes
+
+    problem = PushingProblem(standard_slider("box"), START, [0, 0, 0])
+    fixed = replace(face_modes(problem)[0], first_pose=(0.0, 0.0, 1.0, 0.0), heading_arc=(0, 0.0, 0.5))
+    with pytest.raises(InputError, match="needs a free pose at knot 0"):
+        fixed.add_to(MathematicalProgram())
+    prog = MathematicalProgram()
+    replace(fixed, heading_arc=(2, 0.7, 0.5)).add_to(prog)  # the last knot is free: one more linear row
+    assert len(prog.linear_constraints()) == len(_rows(replace(fixed, heading_arc=None))) + 1
+    arc = next(b for b in prog.linear_constraints() if {v.get_name() for v in b.variables()} == {"face_0_cs2(0)", "face_0_cs2(1)"})
+    A, scale = arc.evaluator().GetDenseA(), np.cos(0.7) / arc.evaluator().GetDenseA()[0, 0]
+    bound = scale * (arc.evaluator().lower_bound() if scale > 0 else arc.evaluator().upper_bound())  # cos θ_mid c + sin θ_mid s ≥ cos h
+    assert np.allclose(scale * A, [[np.cos(0.7), np.sin(0.7)]]) and bound == pytest.approx([np.cos(0.5)])
+
+
+def _rows(mode):
+    from pydrake.solvers import MathematicalProgram
+
+    prog = MathematicalProgram()
+    mode.add_to(prog)
+    return prog.linear_constraints()

@@ -172,7 +172,7 @@ class PushingConfig:
             certify to the optimality tolerance (up to 1.7 s on a box path) and IPOPT
             finishes the path. 400 against 1000 on the 40 box and sugar box instances,
             paired (benchmarks/results/compare_snopt.*): rounding ×0.91 / ×0.82 in
-            median, no plan more expensive. 200 (default since session 11): on 26 box and
+            median, no plan more expensive. 200 (default since session 11): on 24 box and
             sugar box instances run both ways the same plans, and the rounding of the
             slowest box plans 2.5–2.7 s → 1.4–1.6 s (an earlier A/B, before the sweep of
             ``refine_gap``, had one box plan 6 % more expensive).
@@ -191,10 +191,13 @@ class PushingConfig:
             0.2; see benchmarks/RESULTS.md).
         refine_gap: gap (cost − bound) / bound above which, after the rounding, the
             branches holding the least bound are localized again per whole contact
-            sequence (:func:`~contactplan.pushing.branch_bounds.refine_branches`: the
-            bound of ``localize_split``, spent only where the gap is large) and then the
-            likeliest untried path of every part whose bound lies below the plan's cost
-            is rounded. None: neither.
+            sequence with ``refine_sectors`` arcs of the heading at the joints, until the
+            least bound is such a part's
+            (:func:`~contactplan.pushing.branch_bounds.refine_branches`; where the
+            branches are localized lazily), and then the likeliest untried path of every
+            part whose bound lies below the plan's cost is rounded. The time goes where
+            the certificate is weak: see benchmarks/RESULTS.md for what it gains and
+            costs. None: neither.
         refine_sectors: in that refinement, the first contact's going vertex and every
             last contact after another one are copied once per arc of the slider's
             heading at their joint with the next (previous) contact, the arcs splitting

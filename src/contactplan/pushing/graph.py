@@ -37,7 +37,9 @@ faces (the approach to the first contact, the exits between contacts): the route
 pusher position is then the average of the positions the branches continue from.
 :func:`build_branches` cuts the tree into one graph per sequence of its first
 contacts, so that no flow splits between them; the least of the branches' bounds is the
-planner's bound.
+planner's bound. :meth:`BranchBuilder.build` can also copy the face vertices at a joint
+between two contacts once per arc of the slider's heading there (a disjunction the
+relaxation of one vertex cannot express; the copies are named by :func:`sector_name`).
 """
 
 from __future__ import annotations
@@ -337,7 +339,6 @@ class _Builder:
             for fj in after:
                 if fj.face != fi.face:
                     g.add_edge(names[rf[fj.face]], fj.name)
-
 
     def heading_arcs(self, port: str, knot: int) -> list[tuple[int, float, float] | None]:
         """``self.sectors`` arcs of equal width covering every heading the slider can have

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from contactplan.errors import InputError
 from contactplan.pushing.config import CostConfig
 from contactplan.pushing.regions import Region
 
@@ -239,6 +240,8 @@ class FaceContactMode:
                 c[k], s[k] = pose[2], pose[3]
         if self.heading_arc is not None:
             k, middle, half = self.heading_arc
+            if self._knot_pose(k) is not None:
+                raise InputError(f"mode {self.name}: a heading arc needs a free pose at knot {k}, not a fixed one")
             prog.AddLinearConstraint(math.cos(middle) * c[k] + math.sin(middle) * s[k] >= math.cos(half))
         lam = prog.NewContinuousVariables(K - 1, 2, f"{self.name}_lam")
         a = prog.NewContinuousVariables(1, f"{self.name}_a")[0]

@@ -11,7 +11,8 @@
               ``improvement_gap``, the relaxation is solved again without the contacts
               tried and the new paths are rounded (the bound stays the first one).
    refine -- if the gap is still above ``refine_gap``, the branches holding the least
-              bound are localized again per whole contact sequence (the bound rises), and
+              bound are localized again per whole contact sequence, the heading at their
+              joints split into ``refine_sectors`` arcs (the bound rises), and
               the likeliest untried path of every part whose bound lies below the plan's
               cost is rounded (a sweep over the parts that may hold a cheaper plan).
 4. bound  -- optionally (``path_bound_max_paths``), on a graph with few paths, the
@@ -138,7 +139,7 @@ class PushingPlanner:
             refined["bound_before"] = relaxed.lower_bound
             if relaxation is not None and relaxation.builder is not None:
                 started = time.perf_counter()
-                log.info("[3/3] rounding: gap %.1f %% > %.1f %%, localizing the least branches per contact sequence", 100 * best[2]["gap"], 100 * cfg.refine_gap)
+                log.info("[3/3] rounding: gap %.1f %% > %.1f %%, refining the least branches (per contact sequence, %d heading arcs)", 100 * best[2]["gap"], 100 * cfg.refine_gap, cfg.refine_sectors)
                 relaxed, sources, branch_bounds, localize = self._summary(refine_branches(problem, relaxation, cfg.refine_sectors))
                 best = self._with_bound(best, relaxed.lower_bound)
                 t_refine = time.perf_counter() - started
@@ -247,8 +248,9 @@ class PushingPlanner:
         """The first relaxation: of the graph, or of the branches of a forest at once.
 
         Returns (the mode graph to round on, the :class:`BranchRelaxation` of its branches
-        or None, and :meth:`_summary` of the relaxation). The bound of the branches is the least of theirs (the paths of the
-        tree split among them); infeasible branches hold no path. With
+        or None, and :meth:`_summary` of the relaxation). The bound of the branches is the
+        least of theirs (the paths of the tree split among them); infeasible branches hold
+        no path. With
         ``localize_lazily`` the branches holding the least bound are then localized
         (:func:`~contactplan.pushing.branch_bounds.relax_branches`); paths are drawn from
         their localized flows and restricted in the plain branch. If a branch fails

@@ -190,42 +190,48 @@ def polish_all(
     """Solve the original program on each candidate path, warm-started from its restriction.
 
     Paths go cheapest restriction first, ``config.rounding_threads`` at a time (SNOPT;
-    IPOPT one at a time, see ``THREAD_SAFE_NLP_SOLVERS``), and a path
-    is only solved while its restriction cost (a lower bound on its cost) is below ``bound``
-    and below the best cost found so far. The preferred solver runs first; the other one
-    then retries, under the same rule, the paths the first did not converge on. Returns
-    one :class:`PolishedPath` per candidate, in order.
+    IPOPT one at a time, see ``THREAD_SAFE_NLP_SOLVERS``), and a path is only solved while
+    its restriction cost (a lower bound on its cost) is below ``bound`` and below the best
+    cost found so far. After each batch of the preferred solver, the other one retries,
+    under the same rule, the paths of the batch the first did not converge on, before the
+    next batch: a plan it finds prunes the dearer paths. Returns one :class:`PolishedPath`
+    per candidate, in order.
     """
     cfg = problem.config
     nlps = [_program(problem, mg, c) for c in candidates]
     results: list = [None] * len(nlps)
     used: list[str] = [""] * len(nlps)
     elapsed = [0.0] * len(nlps)
-    order = sorted(range(len(nlps)), key=lambda k: nlps[k].restriction_cost)
-    for stage, (name, _) in enumerate(_solvers(cfg.nlp_solver)):
-        if stage == 0:
-            pending = list(order)
-        else:
-            pending = [k for k in order if results[k] is not None and not results[k].is_success()]
-        threads = _threads(name, cfg.rounding_threads)
-        while pending:
-            best = min([bound] + [r.get_optimal_cost() for r in results if r is not None and r.is_success()])
-            batch = [k for k in pending if nlps[k].restriction_cost < best][:threads]
-            if not batch:
-                break
-            options = [
-                _options(name, None if results[k] is None else status_name(results[k]), cfg.snopt_major_iterations)
-                for k in batch
-            ]
-            start = time.perf_counter()
-            solved = _solve_all([nlps[k] for k in batch], name, options, threads)
-            share = (time.perf_counter() - start) / len(batch)
-            for k, result in zip(batch, solved):
-                results[k], used[k] = result, name
-                elapsed[k] += share
-                if not result.is_success():
-                    log.debug("NLP: %s stopped with %s on %s", name, status_name(result), nlps[k].path)
-            pending = [k for k in pending if k not in batch]
+    solvers = [name for name, _ in _solvers(cfg.nlp_solver)]
+
+    def hopeful(indices: list[int]) -> list[int]:
+        best = min([bound] + [r.get_optimal_cost() for r in results if r is not None and r.is_success()])
+        return [k for k in indices if nlps[k].restriction_cost < best]
+
+    def solve(name: str, batch: list[int]) -> None:
+        options = [
+            _options(name, None if results[k] is None else status_name(results[k]), cfg.snopt_major_iterations)
+            for k in batch
+        ]
+        start = time.perf_counter()
+        solved = _solve_all([nlps[k] for k in batch], name, options, _threads(name, cfg.rounding_threads))
+        share = (time.perf_counter() - start) / len(batch)
+        for k, result in zip(batch, solved):
+            results[k], used[k] = result, name
+            elapsed[k] += share
+            if not result.is_success():
+                log.debug("NLP: %s stopped with %s on %s", name, status_name(result), nlps[k].path)
+
+    pending = sorted(range(len(nlps)), key=lambda k: nlps[k].restriction_cost)
+    while solvers:
+        batch = hopeful(pending)[: _threads(solvers[0], cfg.rounding_threads)]
+        if not batch:
+            break
+        pending = [k for k in pending if k not in batch]
+        solve(solvers[0], batch)
+        for name in solvers[1:]:
+            while retry := hopeful([k for k in batch if not results[k].is_success() and used[k] != name]):
+                solve(name, retry[: _threads(name, cfg.rounding_threads)])
     return [_polished(mg, n, r, u, t) for n, r, u, t in zip(nlps, results, used, elapsed)]
 
 
