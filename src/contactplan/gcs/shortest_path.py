@@ -61,21 +61,28 @@ class PathCandidate:
     solve_time_s: float
 
 
-def _options(choice: SolverChoice, max_paths: int = 0, seed: int = 0):
-    """GCS options for ``choice``; Clarabel runs without iterative refinement of its KKT
+def _solver_options(choice: SolverChoice):
+    """Solver options for ``choice``; Clarabel runs without iterative refinement of its KKT
     solves unless asked otherwise (25 % faster on the box tree, the same bound to 1e-5;
     the retries of ``_CLARABEL_RETRIES`` switch it back on)."""
-    from pydrake.geometry.optimization import GraphOfConvexSetsOptions
     from pydrake.solvers import ClarabelSolver
+
+    options = choice.options()
+    if choice.name == "clarabel" and not choice.sets("iterative_refinement_enable"):
+        options.SetOption(ClarabelSolver.id(), "iterative_refinement_enable", 0)
+    return options
+
+
+def _options(choice: SolverChoice, max_paths: int = 0, seed: int = 0):
+    """GCS options for ``choice`` (solver options of :func:`_solver_options`)."""
+    from pydrake.geometry.optimization import GraphOfConvexSetsOptions
 
     options = GraphOfConvexSetsOptions()
     options.convex_relaxation = True
     options.preprocessing = True
     options.max_rounded_paths = 0
     options.solver = choice.make()
-    options.solver_options = choice.options()
-    if choice.name == "clarabel" and not choice.sets("iterative_refinement_enable"):
-        options.solver_options.SetOption(ClarabelSolver.id(), "iterative_refinement_enable", 0)
+    options.solver_options = _solver_options(choice)
     options.max_rounding_trials = max(100, 20 * max_paths)
     options.rounding_seed = seed
     options.flow_tolerance = 1e-5
@@ -222,14 +229,12 @@ def restrict_all(jobs: list[tuple[ConvexGraph, tuple[str, ...]]], choice: Solver
     :func:`restrict`, with its retries.
     """
     from pydrake.common import Parallelism
-    from pydrake.solvers import ClarabelSolver, SolveInParallel
+    from pydrake.solvers import SolveInParallel
 
     if not jobs:
         return []
     built = [graph.restriction(path) for graph, path in jobs]
-    options = choice.options()
-    if choice.name == "clarabel" and not choice.sets("iterative_refinement_enable"):
-        options.SetOption(ClarabelSolver.id(), "iterative_refinement_enable", 0)
+    options = _solver_options(choice)
     solver_id = choice.make().solver_id()
     start = time.perf_counter()
     results = SolveInParallel([p for p, _ in built], [None] * len(built), [options] * len(built), [solver_id] * len(built), Parallelism(max(1, threads)), False)

@@ -148,7 +148,9 @@ def _localize_least(problem: PushingProblem, result: BranchRelaxation, split: bo
     threads = max(1, cfg.relaxation_threads)
 
     def done(part: RelaxedBranch) -> bool:
-        if not part.localized or part.sectors < sectors:
+        # A single contact has no joint: its part is the same with heading arcs or without.
+        jointless = part.exact and len(part.prefix) == 1
+        if not part.localized or (part.sectors < sectors and not jointless):
             return False
         return not split or builder.sequences_of(part.prefix, part.exact) == [(part.prefix, part.exact)]
 

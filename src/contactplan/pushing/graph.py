@@ -208,7 +208,6 @@ class _Builder:
         self.new_graph()
         self.faces = [m for m in face_modes(problem) if m.face in self.region_of_face]
         self._relaxed: dict[tuple, tuple[FaceContactMode, object, VertexProgram]] = {}
-        self.sectors = 1
         self._free: dict[tuple[int, str | None], tuple[NonCollisionMode, VertexProgram]] = {}
         self.count = contact_budget(cfg, len(self.faces))
         self.localize = localized_variables(cfg, depth) if localize is None else tuple(localize)
@@ -340,18 +339,18 @@ class _Builder:
                 if fj.face != fi.face:
                     g.add_edge(names[rf[fj.face]], fj.name)
 
-    def heading_arcs(self, port: str, knot: int) -> list[tuple[int, float, float] | None]:
-        """``self.sectors`` arcs of equal width covering every heading the slider can have
+    def heading_arcs(self, port: str, knot: int, sectors: int) -> list[tuple[int, float, float] | None]:
+        """``sectors`` arcs of equal width covering every heading the slider can have
         at ``knot`` of a push that starts (``port`` "start") or ends ("goal") at that
         port's pose: within (knots_face − 1) · max_step_rotation_rad of its heading, as
         (knot, θ_mid, half-width); [None] for one sector."""
-        if self.sectors <= 1:
+        if sectors <= 1:
             return [None]
         c, s = self.ports[port][2:4]
         centre = float(np.arctan2(s, c))
         reach = min(np.pi, (self.cfg.knots_face - 1) * self.cfg.max_step_rotation_rad)
-        half = reach / self.sectors
-        return [(knot, centre - reach + (2 * j + 1) * half, half) for j in range(self.sectors)]
+        half = reach / sectors
+        return [(knot, centre - reach + (2 * j + 1) * half, half) for j in range(sectors)]
 
     def routes(self, start: int, slack: int) -> list[tuple[int, ...]]:
         """Simple region paths from ``start`` at most ``slack`` regions longer than the shortest.
@@ -401,10 +400,10 @@ class _Builder:
                 g.add_edge(names[route[:-1]], names[route])
         return names
 
-    def wire_tree(self, count: int, prefix: tuple[int, ...] = (), exact: bool = False) -> None:
+    def wire_tree(self, count: int, prefix: tuple[int, ...] = (), exact: bool = False, sectors: int = 1) -> None:
         """The ``"tree"`` layout: one vertex per contact history (see module docstring);
         with ``prefix`` only the paths whose contact sequence starts with it (``exact``:
-        equals it)."""
+        equals it); ``sectors``: see :meth:`BranchBuilder.build`."""
         g, rf = self.mg.graph, self.region_of_face
         firsts = [f for f in self.faces if not prefix or f.face == prefix[0]]
         face_regions = {rf[f.face] for f in firsts}
@@ -416,10 +415,17 @@ class _Builder:
                 if route[-1] in self.goal_regions:
                     g.add_edge(name, TARGET, port_v="state")
         for base in firsts:
-            self.wire_history(base, (base.face,), approach, count, prefix, exact)
+            self.wire_history(base, (base.face,), approach, count, prefix, exact, sectors)
 
     def wire_history(
-        self, base: FaceContactMode, history: tuple[int, ...], entries: dict, count: int, prefix: tuple[int, ...] = (), exact: bool = False
+        self,
+        base: FaceContactMode,
+        history: tuple[int, ...],
+        entries: dict,
+        count: int,
+        prefix: tuple[int, ...] = (),
+        exact: bool = False,
+        sectors: int = 1,
     ) -> None:
         """Vertices of face ``base`` after the faces ``history[:-1]``, entered from ``entries``.
 
@@ -434,10 +440,10 @@ class _Builder:
         first, n = len(history) == 1, len(history)
         finals, goings = [], []
         if n >= len(prefix):
-            arcs = self.heading_arcs("goal", 0) if n > 1 else [None]
+            arcs = self.heading_arcs("goal", 0, sectors) if n > 1 else [None]
             finals = [self.add_face(base, sector_name(f"face_{base.face}_t{tag}_last", j, arcs), first, True, arc) for j, arc in enumerate(arcs)]
         if n < count and not (exact and n == len(prefix)):
-            arcs = self.heading_arcs("start", self.cfg.knots_face - 1) if n == 1 else [None]
+            arcs = self.heading_arcs("start", self.cfg.knots_face - 1, sectors) if n == 1 else [None]
             goings = [self.add_face(base, sector_name(f"face_{base.face}_t{tag}", j, arcs), first, False, arc) for j, arc in enumerate(arcs)]
         for route, name in entries.items():
             if route[-1] == rf[base.face]:
@@ -453,7 +459,7 @@ class _Builder:
         nexts = [f for f in self.faces if f.face != base.face and (n >= len(prefix) or f.face == prefix[n])]
         exits = self.trie([v.name for v in goings], rf[base.face], {rf[f.face] for f in nexts}, f"t{tag}")
         for nxt in nexts:
-            self.wire_history(nxt, history + (nxt.face,), exits, count, prefix, exact)
+            self.wire_history(nxt, history + (nxt.face,), exits, count, prefix, exact, sectors)
 
 
 SECTOR_MARK = "~h"
@@ -599,8 +605,7 @@ class BranchBuilder:
         if not self._fresh:
             builder.new_graph()
         self._fresh = False
-        builder.sectors = sectors
-        builder.wire_tree(builder.count, prefix, exact)
+        builder.wire_tree(builder.count, prefix, exact, sectors)
         branch = _finish(builder, builder.count)
         branch.branch = (prefix, exact)
         return branch
