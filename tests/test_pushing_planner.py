@@ -346,9 +346,9 @@ def test_ipopt_never_solves_two_programs_at_once(monkeypatch):
     calls = []
     real = rounding._solve_all
 
-    def recording(nlps, name, options, threads):
+    def recording(nlps, name, options, threads, guesses=None):
         calls.append((name, len(nlps), threads))
-        return real(nlps, name, options, threads)
+        return real(nlps, name, options, threads, guesses)
 
     monkeypatch.setattr(rounding, "_solve_all", recording)
     config = PushingConfig(nlp_solver="ipopt", rounding_threads=2)
@@ -357,6 +357,34 @@ def test_ipopt_never_solves_two_programs_at_once(monkeypatch):
     assert any(name == "ipopt" for name, _, _ in calls)
     assert all((n, threads) == (1, 1) for name, n, threads in calls if name == "ipopt")
     assert rounding._threads("snopt", 2) == 2
+
+
+def test_snopt_resumes_from_its_last_iterate_at_its_iteration_limit(monkeypatch):
+    # 10 major iterations are too few for every triangle path: without resumes IPOPT
+    # finishes the plan; with them SNOPT does, from its own last iterates, at the same cost.
+    import contactplan.pushing.rounding as rounding
+
+    calls = []
+    real = rounding._solve_all
+
+    def recording(nlps, name, options, threads, guesses=None):
+        calls.append((name, guesses is not None))
+        if guesses is not None:
+            assert all(np.all(np.isfinite(g)) for g in guesses)
+        return real(nlps, name, options, threads, guesses)
+
+    monkeypatch.setattr(rounding, "_solve_all", recording)
+    plans = {}
+    for resumes in (0, 40):
+        calls.clear()
+        config = PushingConfig(snopt_major_iterations=10, snopt_resumes=resumes)
+        plans[resumes] = PushingPlanner().plan(PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=config))
+        assert check_plan(plans[resumes].document) == []
+        resumed = [name for name, resume in calls if resume]
+        assert resumed == ([] if resumes == 0 else ["snopt"] * len(resumed)) and (resumes == 0 or resumed)
+    assert plans[0].stats["nlp_solver"] == "ipopt"
+    assert plans[40].stats["nlp_solver"] == "snopt"
+    assert plans[40].cost == pytest.approx(plans[0].cost, rel=1e-6)
 
 
 def test_path_bound_tightens_the_relaxation_bound_and_is_certified_by_a_restriction():

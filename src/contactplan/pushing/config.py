@@ -176,6 +176,12 @@ class PushingConfig:
             sugar box instances run both ways the same plans, and the rounding of the
             slowest box plans 2.5–2.7 s → 1.4–1.6 s (an earlier A/B, before the sweep of
             ``refine_gap``, had one box plan 6 % more expensive).
+        snopt_resumes: times SNOPT resumes a path from its last iterate after stopping at
+            ``snopt_major_iterations`` (while the path's restriction cost is below the best
+            plan's), before IPOPT retries it from the restriction. A resume restarts
+            SNOPT's quasi-Newton model, which often ends the stall: box 1's path of faces
+            3, 0, 1 converges in 4 × 200 iterations (0.6 s) to 25.93, where 1000 iterations
+            in one go stall at 25.92 and IPOPT needs 800 (IPOPT's 500 as fallback: none).
         rounding_threads: convex restrictions and local SNOPT NLPs solved at the same time
             (Drake's SolveInParallel; :func:`~contactplan.gcs.shortest_path.restrict_all`);
             IPOPT, whose MUMPS is not thread-safe, solves one at a time.
@@ -242,6 +248,7 @@ class PushingConfig:
     num_paths: int = 5
     nlp_solver: str = "snopt"
     snopt_major_iterations: int = 200
+    snopt_resumes: int = 4
     rounding_threads: int = 2
     exclusion_rounds: int = 3
     improvement_rounds: int = 1
@@ -253,7 +260,7 @@ class PushingConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1), ("max_histories", 1), ("route_slack", 0), ("rounding_threads", 1), ("relaxation_threads", 1), ("branch_depth", 0), ("exclusion_rounds", 0), ("improvement_rounds", 0), ("path_bound_max_paths", 0), ("snopt_major_iterations", 1), ("refine_sectors", 1)):
+        for name, low in (("knots_face", 2), ("free_steps", 1), ("max_contacts", 1), ("max_histories", 1), ("route_slack", 0), ("rounding_threads", 1), ("relaxation_threads", 1), ("branch_depth", 0), ("exclusion_rounds", 0), ("improvement_rounds", 0), ("path_bound_max_paths", 0), ("snopt_major_iterations", 1), ("snopt_resumes", 0), ("refine_sectors", 1)):
             value = getattr(self, name)
             if name == "max_contacts" and value is None:
                 continue

@@ -168,15 +168,16 @@ def _threads(solver_name: str, threads: int) -> int:
     return max(1, threads) if solver_name in THREAD_SAFE_NLP_SOLVERS else 1
 
 
-def _solve_all(nlps: list[_Nlp], solver_name: str, options: list, threads: int) -> list:
-    """Solve every program with one solver, ``threads`` at a time (Drake's SolveInParallel)."""
+def _solve_all(nlps: list[_Nlp], solver_name: str, options: list, threads: int, guesses: list | None = None) -> list:
+    """Solve every program with one solver, ``threads`` at a time (Drake's SolveInParallel),
+    from ``guesses`` (default: each program's initial guess, the restriction's values)."""
     from pydrake.common import Parallelism
     from pydrake.solvers import IpoptSolver, SnoptSolver, SolveInParallel
 
     solver_id = {"snopt": SnoptSolver.id(), "ipopt": IpoptSolver.id()}[solver_name]
     return SolveInParallel(
         [n.prog for n in nlps],
-        [n.prog.initial_guess() for n in nlps],
+        [n.prog.initial_guess() for n in nlps] if guesses is None else guesses,
         options,
         [solver_id] * len(nlps),
         Parallelism(max(1, threads)),
@@ -192,10 +193,11 @@ def polish_all(
     Paths go cheapest restriction first, ``config.rounding_threads`` at a time (SNOPT;
     IPOPT one at a time, see ``THREAD_SAFE_NLP_SOLVERS``), and a path is only solved while
     its restriction cost (a lower bound on its cost) is below ``bound`` and below the best
-    cost found so far. After each batch of the preferred solver, the other one retries,
-    under the same rule, the paths of the batch the first did not converge on, before the
-    next batch: a plan it finds prunes the dearer paths. Returns one :class:`PolishedPath`
-    per candidate, in order.
+    cost found so far. Where SNOPT stops at its major-iteration limit, it resumes from its
+    last iterate, up to ``config.snopt_resumes`` times, under the same rule. After each
+    batch of the preferred solver, the other one retries, under the same rule, the paths
+    of the batch the first did not converge on, before the next batch: a plan it finds
+    prunes the dearer paths. Returns one :class:`PolishedPath` per candidate, in order.
     """
     cfg = problem.config
     nlps = [_program(problem, mg, c) for c in candidates]
@@ -208,13 +210,14 @@ def polish_all(
         best = min([bound] + [r.get_optimal_cost() for r in results if r is not None and r.is_success()])
         return [k for k in indices if nlps[k].restriction_cost < best]
 
-    def solve(name: str, batch: list[int]) -> None:
+    def solve(name: str, batch: list[int], resume: bool = False) -> None:
         options = [
             _options(name, None if results[k] is None else status_name(results[k]), cfg.snopt_major_iterations)
             for k in batch
         ]
+        guesses = [results[k].GetSolution() for k in batch] if resume else None
         start = time.perf_counter()
-        solved = _solve_all([nlps[k] for k in batch], name, options, _threads(name, cfg.rounding_threads))
+        solved = _solve_all([nlps[k] for k in batch], name, options, _threads(name, cfg.rounding_threads), guesses)
         share = (time.perf_counter() - start) / len(batch)
         for k, result in zip(batch, solved):
             results[k], used[k] = result, name
@@ -229,6 +232,10 @@ def polish_all(
             break
         pending = [k for k in pending if k not in batch]
         solve(solvers[0], batch)
+        for _ in range(cfg.snopt_resumes if solvers[0] == "snopt" else 0):
+            if not (stalled := hopeful([k for k in batch if status_name(results[k]) == "IterationLimit"])):
+                break
+            solve("snopt", stalled, resume=True)
         for name in solvers[1:]:
             while retry := hopeful([k for k in batch if not results[k].is_success() and used[k] != name]):
                 solve(name, retry[: _threads(name, cfg.rounding_threads)])
