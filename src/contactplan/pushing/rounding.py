@@ -9,7 +9,8 @@ The restriction is loose where the relaxed (c, s) fall well inside the unit circ
 (c² + s² down to 0.05 at interior knots), and from such a start SNOPT may declare a
 feasible path infeasible within a few iterations; its verdict is therefore checked by
 the fallback, on a smaller iteration budget since most such paths are indeed
-infeasible.
+infeasible. Where SNOPT instead stalls at its iteration limit, it first resumes from its
+own last iterate (a fresh quasi-Newton model often gets it moving again).
 """
 
 from __future__ import annotations
