@@ -170,17 +170,18 @@ def test_path_bound_falls_back_where_a_restriction_fails(monkeypatch):
     import contactplan.gcs.shortest_path as sp
 
     g = two_routes()
-    real = sp.restrict
+    real = sp.restrict_all
 
     seen = []
 
-    def failing(graph, path, choice):
+    def failing(jobs, choice, threads=2):
         seen.append(dict(choice.extra_options).get("iterative_refinement_enable"))
-        if path == ("s", "B1", "B2", "t"):
-            return sp.PathCandidate(path, float("inf"), {}, "SolverSpecificError", 0.0)
-        return real(graph, path, choice)
+        return [
+            sp.PathCandidate(path, float("inf"), {}, "SolverSpecificError", 0.0) if path == ("s", "B1", "B2", "t") else real([(graph, path)], choice, threads)[0]
+            for graph, path in jobs
+        ]
 
-    monkeypatch.setattr(sp, "restrict", failing)
+    monkeypatch.setattr(sp, "restrict_all", failing)
     # The failed path is not certified by its (unknown) restriction: the fallback bounds it.
     bound = sp.path_bound(g, "s", "t", SolverChoice(), fallback=6.0)
     assert bound.failed == 1 and bound.lower_bound == 6.0

@@ -341,6 +341,7 @@ def path_bound(
     known: dict[tuple[str, ...], float] | None = None,
     fallback: float = -np.inf,
     progress_every: int = 50,
+    threads: int = 2,
 ) -> PathBound:
     """Lower bound min_p R_p over all ``source``–``target`` paths p.
 
@@ -356,6 +357,7 @@ def path_bound(
         fallback: bound used for a path whose restriction fails numerically (e.g. the
             relaxation's lower bound).
         progress_every: log a progress line every this many restrictions.
+        threads: restrictions solved at the same time (:func:`restrict_all`).
 
     With Clarabel the restrictions run with iterative refinement on (~20 % slower each,
     costs equal to 1e-6), unless ``choice`` sets it.
@@ -367,21 +369,20 @@ def path_bound(
         choice = choice.with_option("iterative_refinement_enable", 1)
     paths = all_paths(graph, source, target)
     start = time.perf_counter()
-    costs: dict[tuple[str, ...], float] = {}
+    costs = {path: known[path] for path in paths if path in known}
+    todo = [path for path in paths if path not in known]
     solved = failed = 0
-    for path in paths:
-        if path in known:
-            costs[path] = known[path]
-            continue
-        candidate = restrict(graph, path, choice)
-        solved += 1
-        cost = certified_cost(candidate.cost, candidate.status)
-        if cost is None:
-            failed += 1
-        else:
-            costs[path] = cost
-        if progress_every and solved % progress_every == 0:
-            log.info("path bound: %d of %d restrictions solved", solved, len(paths) - len(known))
+    batch = progress_every or len(todo)
+    for first in range(0, len(todo), max(1, batch)):
+        for candidate in restrict_all([(graph, path) for path in todo[first : first + batch]], choice, threads):
+            solved += 1
+            cost = certified_cost(candidate.cost, candidate.status)
+            if cost is None:
+                failed += 1
+            else:
+                costs[candidate.vertices] = cost
+        if progress_every:
+            log.info("path bound: %d of %d restrictions solved", solved, len(todo))
     finite = {p: c for p, c in costs.items() if np.isfinite(c)}
     best = min(finite, key=finite.get) if finite else None
     bound = finite[best] if best is not None else np.inf

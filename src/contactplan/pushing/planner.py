@@ -211,7 +211,7 @@ class PushingPlanner:
         log.info("[bound] convex restrictions of the %d paths (%d solved while rounding)", paths, len(known))
         plain = {id(graph) for graph in mg.graphs}
         parts = [
-            path_bound(graph, SOURCE, TARGET, cfg.solver, known=known if id(graph) in plain else {}, fallback=relaxation_bound)
+            path_bound(graph, SOURCE, TARGET, cfg.solver, known=known if id(graph) in plain else {}, fallback=relaxation_bound, threads=cfg.rounding_threads)
             for graph in graphs
         ]
         least = min(parts, key=lambda r: r.lower_bound)  # every path lies in one graph
