@@ -381,7 +381,10 @@ def test_snopt_resumes_from_its_last_iterate_at_its_iteration_limit(monkeypatch)
         plans[resumes] = PushingPlanner().plan(PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=config))
         assert check_plan(plans[resumes].document) == []
         resumed = [name for name, resume in calls if resume]
-        assert resumed == ([] if resumes == 0 else ["snopt"] * len(resumed)) and (resumes == 0 or resumed)
+        if resumes == 0:
+            assert resumed == []
+        else:
+            assert resumed and set(resumed) == {"snopt"}
     assert plans[0].stats["nlp_solver"] == "ipopt"
     assert plans[40].stats["nlp_solver"] == "snopt"
     assert plans[40].cost == pytest.approx(plans[0].cost, rel=1e-6)
