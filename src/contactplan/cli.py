@@ -68,7 +68,7 @@ def _add_push(sub) -> None:
     )
     p.add_argument(
         "--path-bound", type=int, default=None, metavar="N",
-        help="certify with the restriction of every path when the graph has at most N paths (tighter, ~50–60 ms per path; default off)",
+        help="certify with the restriction of every path when the graph has at most N paths (tighter; box trees: 130–270 paths, 9–15 s; default off)",
     )
     p.add_argument(
         "--refine-gap", type=float, default=None, metavar="G",

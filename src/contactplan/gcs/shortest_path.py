@@ -372,8 +372,8 @@ def path_bound(
     costs = {path: known[path] for path in paths if path in known}
     todo = [path for path in paths if path not in known]
     solved = failed = 0
-    batch = progress_every or len(todo)
-    for first in range(0, len(todo), max(1, batch)):
+    batch = max(1, progress_every or len(todo))
+    for first in range(0, len(todo), batch):
         for candidate in restrict_all([(graph, path) for path in todo[first : first + batch]], choice, threads):
             solved += 1
             cost = certified_cost(candidate.cost, candidate.status)

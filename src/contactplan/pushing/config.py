@@ -181,7 +181,7 @@ class PushingConfig:
             plan's), before IPOPT retries it from the restriction. A resume restarts
             SNOPT's quasi-Newton model, which often ends the stall: box 1's path of faces
             3, 0, 1 converges in 4 × 200 iterations (0.6 s) to 25.93, where 1000 iterations
-            in one go stall at 25.92 and IPOPT needs 800 (IPOPT's 500 as fallback: none).
+            in one go stall at 25.92 and IPOPT needs 800 (its 500 as fallback do not suffice).
             Full run against none: the same bounds, box 1 and triangle 59 cheaper (−4 / −7 %),
             13 plans dearer by 0.01–0.7 %, end to end ×0.93–0.95 per instance in median
             (benchmarks/results/compare_snopt_resumes.*). 0: IPOPT at once.
