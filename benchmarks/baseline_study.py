@@ -76,7 +76,7 @@ def run_one(method: str, instance, description, knots: int, plan_dir: str | None
     import pydrake.common  # noqa: F401  (configures the "drake" logger; quiet it after)
 
     logging.getLogger("drake").setLevel(logging.WARNING)
-    from contactplan.pushing.batch import resolve_slider
+    from contactplan.pushing.instances import resolve_slider
     from contactplan.pushing.checker import check_plan
     from contactplan.pushing.problem import PushingProblem
 

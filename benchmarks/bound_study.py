@@ -148,7 +148,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config-json", default="{}", help="further PushingConfig overrides as JSON")
     args = parser.parse_args(argv if argv is not None else sys.argv[1:])
     setup_run()
-    from contactplan.pushing.batch import run_batch
+    from contactplan.batch import run_batch
 
     overrides = {**json.loads(args.config_json), "path_bound_max_paths": args.max_paths}
     started = time.time()

@@ -53,7 +53,7 @@ log = logging.getLogger("compare_configs")
 def run_one(name: str, overrides: dict, instance, description, out_dir: Path, rounding_threads: int) -> dict:
     """Plan ``instance`` with configuration ``name`` (in a worker process) and check the plan."""
     logging.getLogger("drake").setLevel(logging.WARNING)
-    from contactplan.pushing.batch import plan_instance
+    from contactplan.batch import plan_instance
     from contactplan.pushing.checker import check_plan_file
 
     config = planner_config(overrides)

@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
 
     import importlib.metadata
 
-    from contactplan.pushing.batch import run_batch
+    from contactplan.batch import run_batch
     from contactplan.pushing.checker import check_plan_file
 
     overrides = json.loads(args.config_json)

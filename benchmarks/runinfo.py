@@ -15,8 +15,8 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-DEFAULT_INSTANCES = HERE.parent.parent / "shared" / "instances" / "pushing_public.json"
-"""The 120 public benchmark instances (``shared/instances`` next to the repository)."""
+DEFAULT_INSTANCES = HERE / "instances" / "pushing_public.json"
+"""The 120 public benchmark instances, shipped with the benchmarks."""
 
 
 def add_instance_arguments(parser) -> None:
@@ -28,7 +28,7 @@ def add_instance_arguments(parser) -> None:
 
 def selected_instances(args) -> tuple[dict, list]:
     """(slider descriptions, instances) of ``args.instances`` filtered by ``--sliders`` and ``--limit``."""
-    from contactplan.pushing.batch import load_instances, select_instances
+    from contactplan.pushing.instances import load_instances, select_instances
 
     descriptions, instances = load_instances(args.instances)
     return descriptions, select_instances(instances, args.sliders, args.limit)

@@ -66,7 +66,7 @@ def run_one(
     import pydrake.common  # noqa: F401  (configures the "drake" logger; quiet it after)
 
     logging.getLogger("drake").setLevel(logging.ERROR)
-    from contactplan.pushing.batch import resolve_slider
+    from contactplan.pushing.instances import resolve_slider
     from contactplan.pushing.planner import PushingPlanner
     from contactplan.pushing.problem import PushingProblem
     from contactplan.sim import MPCConfig, SimConfig, simulate_closed_loop, simulate_plan

@@ -7,7 +7,7 @@ import pytest
 
 from contactplan.errors import InputError
 from contactplan.implicit import check_plan_file, make_task, task_to_dict
-from contactplan.implicit.cli import add_parser, run
+from contactplan.cli.implicit import add_parser, run
 
 
 def _run(*argv: str) -> int:

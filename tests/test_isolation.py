@@ -8,7 +8,7 @@ import pytest
 
 from contactplan.errors import InfeasibleProblemError, SolverError
 from contactplan.pushing.geometry import standard_slider
-from contactplan.pushing.isolation import plan_in_child
+from contactplan.isolation import plan_in_child
 from contactplan.pushing.problem import PushingProblem
 
 from handmade_plans import knot, plan_document, push_knots

@@ -179,7 +179,7 @@ def test_cli_non_convex_vertices_file(tmp_path, capsys):
 
 
 def test_batch_keeps_going_and_reports_failures(tmp_path):
-    from contactplan.pushing import batch
+    from contactplan import batch
 
     instances = {
         "sliders": {"blob": [[0, 0], [1, 0], [0.5, 0.2], [1, 1], [0, 1]]},
@@ -202,7 +202,7 @@ def test_batch_keeps_going_and_reports_failures(tmp_path):
 
 
 def test_solver_failure_is_reported_not_raised(monkeypatch):
-    from contactplan.pushing import batch, isolation
+    from contactplan import batch, isolation
 
     def failing(problem):
         raise SolverError("clarabel failed on the GCS relaxation with status NumericalError", "clarabel", "NumericalError")
@@ -422,7 +422,7 @@ def test_path_bound_tightens_the_relaxation_bound_and_is_certified_by_a_restrict
 
 
 def test_instance_selection_keeps_file_order_per_slider():
-    from contactplan.pushing.batch import Instance, select_instances
+    from contactplan.pushing.instances import Instance, select_instances
 
     names = ["box", "tee", "box", "box", "tee"]
     instances = [Instance(k, n, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [-0.3, 0.0], [-0.3, 0.0]) for k, n in enumerate(names)]
@@ -433,17 +433,18 @@ def test_instance_selection_keeps_file_order_per_slider():
 
 
 def test_cli_flags_reach_the_planner_config():
-    from contactplan.cli import _push_config, build_parser
+    from contactplan.cli import build_parser
+    from contactplan.cli.push import push_config
 
     base = ["push", "--slider", "box", "--start", "0.1,0,0", "--out", "unused"]
     args = build_parser().parse_args(base + ["--no-pose-moments", "--path-bound", "300", "--localize", "contact_point", "--branch-depth", "1"])
-    cfg = _push_config(args)
+    cfg = push_config(args)
     assert cfg.pose_moments is False and cfg.path_bound_max_paths == 300 and cfg.localize == ("contact_point",)
     assert cfg.branch_depth == 1 and cfg.localize_lazily is True
-    assert _push_config(build_parser().parse_args(base + ["--localize-all"])).localize_lazily is False
-    assert _push_config(build_parser().parse_args(base + ["--refine-gap", "0.2"])).refine_gap == 0.2
-    assert _push_config(build_parser().parse_args(base + ["--refine-gap", "-1"])).refine_gap is None
-    default = _push_config(build_parser().parse_args(base))
+    assert push_config(build_parser().parse_args(base + ["--localize-all"])).localize_lazily is False
+    assert push_config(build_parser().parse_args(base + ["--refine-gap", "0.2"])).refine_gap == 0.2
+    assert push_config(build_parser().parse_args(base + ["--refine-gap", "-1"])).refine_gap is None
+    default = push_config(build_parser().parse_args(base))
     assert default.pose_moments is True and default.localize is None and default.branch_depth == 2 and default.refine_gap == 0.1
-    never = _push_config(build_parser().parse_args(base + ["--localize", "none"]))
+    never = push_config(build_parser().parse_args(base + ["--localize", "none"]))
     assert never.localize == ()

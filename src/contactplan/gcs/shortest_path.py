@@ -62,15 +62,12 @@ class PathCandidate:
 
 
 def _solver_options(choice: SolverChoice):
-    """Solver options for ``choice``; Clarabel runs without iterative refinement of its KKT
-    solves unless asked otherwise (25 % faster on the box tree, the same bound to 1e-5;
-    the retries of ``_CLARABEL_RETRIES`` switch it back on)."""
-    from pydrake.solvers import ClarabelSolver
-
-    options = choice.options()
-    if choice.name == "clarabel" and not choice.sets("iterative_refinement_enable"):
-        options.SetOption(ClarabelSolver.id(), "iterative_refinement_enable", 0)
-    return options
+    """Solver options for ``choice``. Clarabel keeps its own default of iterative refinement
+    of the KKT solves: without it the GCS programs ran 25 % faster, but Clarabel 0.11.1
+    (bundled with Drake) then panics in its PSD cone ("Eigval error") and aborts the process
+    on some machines, e.g. on 1 of 83 triangle restrictions of the test suite on an
+    AVX-512 Xeon."""
+    return choice.options()
 
 
 def _options(choice: SolverChoice, max_paths: int = 0, seed: int = 0):

@@ -17,7 +17,7 @@ Modules, one job each:
 * :mod:`~contactplan.implicit.planner` -- relax, solve, round; :class:`ImplicitResult`;
 * :mod:`~contactplan.implicit.plan_io` / :mod:`~contactplan.implicit.checker` -- plan
   files and their independent checker;
-* :mod:`~contactplan.implicit.cli` -- the ``contactplan implicit`` subcommand.
+* :mod:`contactplan.cli.implicit` (above this package) -- the ``contactplan implicit`` subcommand.
 
 Example::
 

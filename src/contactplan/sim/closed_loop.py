@@ -259,7 +259,7 @@ def simulate_closed_loop(
     t, origin, report_at = 0.0, config.hold_s, 0.0
     families: Counter = Counter()
     delays, replan_times, replan_costs = 0.0, [], []
-    recorder.sample(0.0, -config.hold_s)
+    recorder.sample(0.0, -config.hold_s, motion.p[0])
     while True:
         duration = origin + motion.t[-1] + follower.delay_s + config.settle_s
         if t >= duration - 1e-9:
@@ -284,7 +284,7 @@ def simulate_closed_loop(
         for j in range(1, samples_per_period + 1):
             now = t + period * j / samples_per_period
             simulator.AdvanceTo(now)
-            recorder.sample(now, now - origin - follower.delay_s)
+            recorder.sample(now, now - origin - follower.delay_s, desired[:2])
         t += period
         if t >= report_at:
             log.info("  t = %.2f s of %.2f s", t, duration)

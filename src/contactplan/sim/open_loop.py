@@ -76,7 +76,9 @@ class Simulation:
         slider: (M, 3) simulated slider pose (x, y, θ unwrapped) in W.
         pusher: (M, 2) simulated pusher centre in W.
         slider_plan: (M, 3) the plan's slider pose at the same times.
-        pusher_plan: (M, 2) the commanded pusher centre.
+        pusher_plan: (M, 2) the plan's pusher centre at the same times.
+        pusher_command: (M, 2) the pusher centre commanded to the robot (open loop: the
+            plan's; closed loop: the controller's).
         metrics: final and largest errors (see module docstring), tilt, times.
         config: the simulation parameters.
         mode: ``"open_loop"`` or ``"closed_loop"``.
@@ -87,6 +89,7 @@ class Simulation:
     pusher: np.ndarray
     slider_plan: np.ndarray
     pusher_plan: np.ndarray
+    pusher_command: np.ndarray
     metrics: dict
     config: SimConfig = field(default_factory=SimConfig)
     mode: str = "open_loop"
@@ -102,6 +105,7 @@ class Simulation:
             "pusher": self.pusher.tolist(),
             "slider_plan": self.slider_plan.tolist(),
             "pusher_plan": self.pusher_plan.tolist(),
+            "pusher_command": self.pusher_command.tolist(),
         }
 
 
@@ -147,7 +151,7 @@ class Recorder:
     def __init__(self, scene, plant_context, motion: PlanMotion) -> None:
         self.scene, self.context, self.motion = scene, plant_context, motion
         self.theta0 = float(motion.q[0, 2])
-        self.t, self.slider, self.pusher, self.plan_states, self.tilt = [], [], [], [], 0.0
+        self.t, self.slider, self.pusher, self.plan_states, self.commands, self.tilt = [], [], [], [], [], 0.0
 
     def pose(self) -> np.ndarray:
         """Current (x, y, θ) of the slider in W (θ in (−π, π])."""
@@ -159,8 +163,9 @@ class Recorder:
     def pusher_position(self) -> np.ndarray:
         return np.array([joint.get_translation(self.context) for joint in self.scene.joints])
 
-    def sample(self, t: float, t_plan: float) -> None:
-        """Record the state at simulation time ``t``, when the pusher follows the plan at ``t_plan``."""
+    def sample(self, t: float, t_plan: float, command: np.ndarray | None = None) -> None:
+        """Record the state at simulation time ``t``, when the pusher follows the plan at
+        ``t_plan``; ``command``: the pusher centre commanded then (default: the plan's)."""
         from pydrake.math import RollPitchYaw
 
         X_WS = self.scene.plant.EvalBodyPoseInWorld(self.context, self.scene.slider)
@@ -169,6 +174,7 @@ class Recorder:
         self.slider.append([*X_WS.translation()[:2], rpy.yaw_angle()])
         self.pusher.append(self.pusher_position())
         self.plan_states.append(self.motion.state_at(max(0.0, t_plan)))
+        self.commands.append(self.plan_states[-1][1] if command is None else np.asarray(command, dtype=float)[:2].copy())
         self.tilt = max(self.tilt, abs(rpy.roll_angle()), abs(rpy.pitch_angle()))
 
     def result(self, config: SimConfig, wall_s: float, mode: str) -> Simulation:
@@ -180,6 +186,7 @@ class Recorder:
         check_finite("simulated slider poses", slider, "simulation")
         slider_plan = np.array([s[0] for s in self.plan_states])
         pusher_plan = np.array([s[1] for s in self.plan_states])
+        pusher_command = np.array(self.commands)
         metrics = plan_metrics(slider, slider_plan, self.motion.goal, self.tilt)
         metrics.update(wall_time_s=wall_s, simulated_time_s=float(t[-1]))
         log.info(
@@ -191,7 +198,7 @@ class Recorder:
             math.degrees(metrics["max_angle_deviation_rad"]),
             wall_s,
         )
-        return Simulation(t, slider, pusher, slider_plan, pusher_plan, metrics, config, mode)
+        return Simulation(t, slider, pusher, slider_plan, pusher_plan, pusher_command, metrics, config, mode)
 
 
 def simulate_plan(document: dict, config: SimConfig | None = None) -> Simulation:

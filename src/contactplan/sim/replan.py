@@ -17,7 +17,7 @@ import numpy as np
 from contactplan.errors import InputError
 from contactplan.pushing.config import PhysicsConfig, PushingConfig
 from contactplan.pushing.geometry import Slider
-from contactplan.pushing.isolation import plan_in_child
+from contactplan.isolation import plan_in_child
 from contactplan.pushing.problem import PushingProblem
 
 
@@ -30,7 +30,7 @@ def replanner(document: dict, config: PushingConfig | None = None) -> Callable[[
     few millimetres outside). ``plan`` raises :class:`contactplan.errors.ContactPlanError`
     when no plan is found (or the measured state is not a valid start, e.g. the pusher
     overlaps the slider or the slider left the workspace). The planner runs in a child
-    process (:func:`contactplan.pushing.isolation.plan_in_child`): a crashing conic solver
+    process (:func:`contactplan.isolation.plan_in_child`): a crashing conic solver
     ends the replan, not the simulation.
 
     Raises:

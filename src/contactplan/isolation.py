@@ -3,7 +3,7 @@
 Drake 1.58 bundles Clarabel 0.11.1, which on rare problems panics inside its PSD cone
 ("Eigval error", psdtrianglecone.rs) and aborts the whole process: no Python exception
 is raised, the program just dies. :func:`plan_in_child` runs the planner in a child
-interpreter instead (``python -m contactplan.pushing.isolation``, the problem in and the
+interpreter instead (``python -m contactplan.isolation``, the problem in and the
 plan out as pickles on its stdin/stdout; its log lines, and anything else it prints, go
 to the same stderr). If the child dies, the plan is tried once more with Clarabel's
 iterative refinement switched on (it is off by default for speed; with it on, the panic
@@ -64,7 +64,7 @@ def _run_child(plan: Callable[[PushingProblem], dict], problem: PushingProblem) 
     call = pickle.dumps((plan, problem))  # unpickled by the child once it has the caller's sys.path
     payload = pickle.dumps({"path": list(sys.path), "logging": _logging_setup(), "call": call})
     child = subprocess.run(
-        [sys.executable, "-m", "contactplan.pushing.isolation"], input=payload, stdout=subprocess.PIPE, check=False
+        [sys.executable, "-m", "contactplan.isolation"], input=payload, stdout=subprocess.PIPE, check=False
     )
     if child.returncode != 0:
         log.warning("the planner's process died (exit code %s), most likely in the conic solver", child.returncode)
