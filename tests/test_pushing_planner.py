@@ -204,10 +204,10 @@ def test_batch_keeps_going_and_reports_failures(tmp_path):
 def test_solver_failure_is_reported_not_raised(monkeypatch):
     from contactplan import batch, isolation
 
-    def failing(problem):
+    def failing(problem, *args, **kwargs):
         raise SolverError("clarabel failed on the GCS relaxation with status NumericalError", "clarabel", "NumericalError")
 
-    monkeypatch.setattr(isolation, "plan_in_child", failing)  # the batch plans in a child interpreter
+    monkeypatch.setattr(isolation, "run_planner", failing)  # the batch plans in a child interpreter
     inst = batch.Instance(0, "box", [-0.12, 0, 0], [0, 0, 0], [-0.3, 0], [-0.3, 0])
     entry = batch.plan_instance(inst, None, batch.PushingConfig(), None, False)
     assert not entry["success"] and entry["status"] == "NumericalError" and "clarabel" in entry["error"]

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 
 import numpy as np
 import pytest
@@ -69,7 +68,7 @@ def test_write_media_png_and_gif(tmp_path):
     with Image.open(media["gif"]) as gif:
         assert gif.format == "GIF"
         assert gif.n_frames > 10
-    assert ("mp4" in media) == bool(shutil.which("ffmpeg"))
+    assert media["mp4"].stat().st_size > 1000  # the imageio-ffmpeg wheel's ffmpeg: no system ffmpeg needed
 
 
 def test_pusher_sticks_in_slider_frame_while_pushing():
@@ -82,10 +81,11 @@ def test_pusher_sticks_in_slider_frame_while_pushing():
     assert _state_at(traj, 2.0)[2] == 3
 
 
-def test_animation_rejects_unknown_suffix_and_missing_ffmpeg(tmp_path):
+def test_animation_rejects_unknown_suffix_and_missing_ffmpeg(tmp_path, monkeypatch):
     plan = _square_push_plan()
     with pytest.raises(InputError, match=r"\.gif or \.mp4"):
         animate_plan(plan, tmp_path / "plan.avi")
-    if shutil.which("ffmpeg") is None:
-        with pytest.raises(RuntimeError, match="ffmpeg"):
-            animate_plan(plan, tmp_path / "plan.mp4")
+    monkeypatch.setenv("IMAGEIO_FFMPEG_EXE", str(tmp_path / "no-ffmpeg-here"))
+    with pytest.raises(RuntimeError, match="ffmpeg"):
+        animate_plan(plan, tmp_path / "plan.mp4")
+    assert list(tmp_path.iterdir()) == []

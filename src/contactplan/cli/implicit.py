@@ -5,8 +5,9 @@
                          [--dense] [--rounding nlp|pattern] [--no-media] --out DIR
 
 writes ``DIR/plan.json`` (checked by the independent checker before it is written),
-``DIR/plan.png`` (forces and contact-mode schedule), ``DIR/plan.gif`` and, with ffmpeg,
-``DIR/plan.mp4``, and prints a one-line JSON summary. Exit codes: 0 success, 1 planning
+``DIR/plan.png`` (forces and contact-mode schedule), ``DIR/plan.gif`` and ``DIR/plan.mp4``
+(every file atomically; the folder is checked before planning; the log goes to
+``DIR/contactplan.log``), and prints a one-line JSON summary. Exit codes: 0 success, 1 planning
 failed (solver failure, or a rounded plan rejected by the checker), 2 bad input or an
 infeasible task (one line on stderr, no traceback).
 """
@@ -19,6 +20,8 @@ import logging
 import sys
 from pathlib import Path
 
+from contactplan import logs, outputs
+from contactplan.cli.output import media_written, open_output, percent
 from contactplan.errors import InfeasibleProblemError, InputError, SolverError
 
 log = logging.getLogger(__name__)
@@ -65,13 +68,15 @@ def _load_task(args):
 
 def _plan(args) -> int:
     from contactplan.implicit.checker import check_plan
-    from contactplan.implicit.plan_io import plan_to_dict, write_plan
+    from contactplan.implicit.plan_io import plan_to_dict
     from contactplan.implicit.planner import PlannerOptions, plan
     from contactplan.relax import RelaxationOptions
 
     if args.horizon is not None and args.horizon < 2:
         raise InputError(f"--horizon must be an integer ≥ 2; got {args.horizon}.")
     task = _load_task(args)
+    out = open_output(args.out, args, ("plan.json",) if args.no_media else ("plan.json", "plan.png", "plan.gif", "plan.mp4"))
+    logs.stage(log, "planning the %r task; log: %s", task.name, logs.current_log_file())
     options = PlannerOptions(
         relaxation=RelaxationOptions(variant=args.relaxation, sparsity="dense" if args.dense else "band"),
         rounding=args.rounding,
@@ -85,13 +90,13 @@ def _plan(args) -> int:
             f"the rounded plan fails {len(violations)} check(s), worst [{worst.check}] at step {worst.step}: "
             f"{worst.message}; nothing was written"
         )
-    path = write_plan(document, args.out / "plan.json")
-    log.info("wrote %s", path)
+    path = outputs.write_json(out / "plan.json", document)
+    logs.stage(log, "plan: cost %.4g, lower bound %.4g, gap %s -> %s", result.cost, result.lower_bound,
+               percent(result.gap), path)
     if not args.no_media:
         from contactplan.viz.implicit import write_media
 
-        for kind, media in write_media(document, args.out).items():
-            log.info("wrote %s (%s)", media, kind)
+        media_written(log, lambda: write_media(document, out, progress=logs.show_progress()))
     summary = {
         "plan": str(path), "task": task.name, "lower_bound": result.lower_bound, "cost": result.cost,
         "gap": result.gap, "max_eigenvalue_ratio": result.tightness.max_eigenvalue_ratio,

@@ -6,10 +6,12 @@ import json
 import logging
 from pathlib import Path
 
+from contactplan import logs, outputs
 from contactplan.cli.args import numbers
+from contactplan.cli.output import media_written, open_output, percent
 from contactplan.errors import InputError
 
-log = logging.getLogger("contactplan")
+log = logging.getLogger("contactplan.cli")
 
 
 def add_parser(sub) -> None:
@@ -65,7 +67,9 @@ def add_parser(sub) -> None:
         help="relax the tree as one graph per sequence of its first N contacts (default 2; 0: the whole tree at once, slower and looser)",
     )
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the animation")
-    p.add_argument("--workers", type=int, default=1, help="batch: parallel worker processes")
+    p.add_argument("--workers", type=int, default=1, help="batch: instances planned at the same time")
+    p.add_argument("--sliders", default=None, metavar="NAMES", help="batch: only the instances of these sliders (comma-separated)")
+    p.add_argument("--limit", type=int, default=None, metavar="N", help="batch: at most N instances per slider")
 
 
 def push_config(args):
@@ -99,25 +103,32 @@ def push_config(args):
     return PushingConfig(**kwargs)
 
 
-def run(args) -> int:
-    config = push_config(args)
-    if args.instances is not None:
-        from contactplan.batch import run_batch
+PLAN_FILES = ("plan.json", "plan.png", "plan.gif", "plan.mp4")
 
-        entries = run_batch(args.instances, args.out, config, args.workers, not args.no_media)
-        solved = sum(e["success"] for e in entries)
-        log.info("%d of %d instances planned; summary in %s", solved, len(entries), args.out / "summary.json")
-        return 0 if solved == len(entries) else 1
 
+def _run_batch(args, config) -> int:
+    from contactplan.batch import run_batch
+
+    if args.workers < 1 or (args.limit is not None and args.limit < 1):
+        raise InputError(f"--workers and --limit must be integers ≥ 1; got {args.workers} and {args.limit}.")
+    out = open_output(args.out, args, ("summary.json",))
+    sliders = [name for name in args.sliders.split(",") if name] if args.sliders else None
+    logs.stage(log, "planning the instances of %s with %d worker(s); log: %s", args.instances, args.workers, logs.current_log_file())
+    entries = run_batch(args.instances, out, config, args.workers, not args.no_media, sliders, args.limit, logs.show_progress())
+    solved = sum(e["success"] for e in entries)
+    logs.stage(log, "%d of %d instances planned; summary in %s", solved, len(entries), out / "summary.json")
+    return 0 if solved == len(entries) else 1
+
+
+def _problem(args, config):
     from contactplan.pushing.geometry import load_slider_file, standard_slider
-    from contactplan.isolation import plan_in_child
     from contactplan.pushing.problem import PushingProblem
 
     if args.start is None:
         raise InputError("--start X,Y,THETA is required unless --instances is given.")
     slider = standard_slider(args.slider) if args.slider else load_slider_file(args.vertices)
     pusher_start = numbers(args.pusher_start, 2, "--pusher-start")
-    problem = PushingProblem(
+    return PushingProblem(
         slider,
         numbers(args.start, 3, "--start"),
         numbers(args.goal, 3, "--goal"),
@@ -125,18 +136,29 @@ def run(args) -> int:
         numbers(args.pusher_goal, 2, "--pusher-goal") if args.pusher_goal else pusher_start,
         config,
     )
+
+
+def run(args) -> int:
+    config = push_config(args)
+    if args.instances is not None:
+        return _run_batch(args, config)
+    from contactplan.isolation import plan_in_child
+
+    problem = _problem(args, config)
+    out = open_output(args.out, args, () if args.no_media else PLAN_FILES)
+    logs.stage(log, "planning a push of %r; log: %s", problem.slider.name, logs.current_log_file())
     plan = plan_in_child(problem)
-    path = plan.save(args.out / "plan.json")
-    log.info("wrote %s", path)
+    path = outputs.write_json(out / "plan.json", plan.document)
+    logs.stage(log, "plan: cost %.4g, lower bound %.4g, gap %s, %d contact(s) -> %s", plan.cost, plan.lower_bound,
+               percent(plan.gap), sum(m.startswith("face") for m in plan.modes), path)
     if not args.no_media:
         from contactplan.viz.pushing import write_media
 
-        for kind, media in write_media(plan.document, args.out).items():
-            log.info("wrote %s (%s)", media, kind)
+        media_written(log, lambda: write_media(plan.document, out, progress=logs.show_progress()))
     print(
         json.dumps(
             {"plan": str(path), "lower_bound": plan.lower_bound, "cost": plan.cost, "gap": plan.gap,
-             "modes": [m for m in plan.modes if m.startswith("face")], "times": plan.stats["times"]}
+             "modes": plan.modes, "times": plan.stats["times"]}
         )
     )
     return 0

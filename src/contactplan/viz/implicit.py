@@ -3,8 +3,9 @@
 * :func:`plot_forces_and_modes` -- one PNG: snapshots of the scene, the normal and
   friction force of every contact over time, and the contact-mode schedule (for every
   contact, non-contact / sticking / sliding left / sliding right at each knot).
-* :func:`animate_plan` -- a GIF (Pillow) or MP4 (ffmpeg) of boxes, fingers and forces.
-* :func:`write_media` -- the PNG, the GIF and, with ffmpeg installed, the MP4.
+* :func:`plan_frames` -- the animation of boxes, fingers and forces; :func:`animate_plan`
+  writes it to a GIF or an MP4.
+* :func:`write_media` -- the PNG, the GIF and the MP4.
 
 Everything is read from the plan dictionary. Between knots, poses and finger positions
 are interpolated linearly (frames only; the plan is defined at the knots). matplotlib is
@@ -15,11 +16,13 @@ from __future__ import annotations
 
 import logging
 import math
-import shutil
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
+
+from contactplan.viz import media
+from contactplan.viz.media import Frames, check_suffix, encode
 
 log = logging.getLogger(__name__)
 
@@ -162,56 +165,68 @@ def _interpolate(a: Mapping[str, Any], b: Mapping[str, Any], alpha: float) -> di
     return {"bodies": bodies, "fingers": fingers}
 
 
-def animate_plan(plan: Mapping[str, Any], path: str | Path, fps: int = 12) -> Path:
-    """Animate a plan to ``path`` (``.gif`` with Pillow, ``.mp4`` with ffmpeg).
+def plan_frames(plan: Mapping[str, Any], fps: int = 12) -> Frames:
+    """The animation of a plan: boxes, fingers and, at the knots, the contact forces.
 
-    Raises:
-        RuntimeError: an ``.mp4`` was asked for but ffmpeg is not installed.
+    ``_FRAMES_PER_KNOT`` frames per step, poses interpolated linearly. The table is drawn
+    once; each frame restores it and draws only the moving artists (matplotlib blitting).
     """
     plt = _pyplot()
-    from matplotlib.animation import FFMpegWriter, PillowWriter
+    from matplotlib.patches import Polygon
 
-    path = Path(path)
-    if path.suffix == ".mp4" and not shutil.which("ffmpeg"):
-        raise RuntimeError("writing an MP4 needs ffmpeg on PATH; install ffmpeg or write a .gif")
     steps = plan["steps"]
     bodies = {b["name"]: b for b in plan["task"]["bodies"]}
     weight = max(b["mass"] for b in bodies.values()) * plan["task"]["gravity"]
     xlim, ylim = _limits(plan)
     arrow_scale = 0.25 * max(b["height"] for b in bodies.values()) / weight
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    writer = PillowWriter(fps=fps) if path.suffix == ".gif" else FFMpegWriter(fps=fps, bitrate=1800)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with writer.saving(fig, str(path), dpi=80):
-        for k in range(len(steps)):
-            last = k == len(steps) - 1
-            for frame in range(1 if last else _FRAMES_PER_KNOT):
-                alpha = frame / _FRAMES_PER_KNOT
-                state = steps[k] if last else _interpolate(steps[k], steps[k + 1], alpha)
-                ax.clear()
-                _draw_table(ax, xlim)
-                for name, pose in state["bodies"].items():
-                    outline = _box_outline(bodies[name], pose)
-                    ax.fill(outline[:, 0], outline[:, 1], color="#9ecae1", ec="#08519c", lw=1.5)
-                for name, p in state["fingers"].items():
-                    ax.plot(p[0], p[1], "o", color="#31a354", ms=7)
-                if frame == 0:
-                    for point, force in _force_vectors(plan, steps[k]):
-                        if np.linalg.norm(force) > 1e-6 * weight:
-                            ax.arrow(point[0], point[1], *(force * arrow_scale), color=_FORCE_COLOUR,
-                                     width=0.003, length_includes_head=True)
-                ax.set_xlim(*xlim)
-                ax.set_ylim(*ylim)
-                ax.set_aspect("equal")
-                ax.set_title(f"{plan['task']['name']}   t = {steps[k]['t'] + alpha * plan['task']['time_step']:.2f} s",
-                             fontsize=10)
-                writer.grab_frame()
-    plt.close(fig)
-    return path
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=80)
+    _draw_table(ax, xlim)
+    ax.set_xlim(*xlim)
+    ax.set_ylim(*ylim)
+    ax.set_aspect("equal")
+    boxes = {name: ax.add_patch(Polygon(np.zeros((4, 2)), closed=True, fc="#9ecae1", ec="#08519c", lw=1.5, animated=True))
+             for name in steps[0]["bodies"]}
+    fingers = {name: ax.plot([], [], "o", color="#31a354", ms=7, animated=True)[0] for name in steps[0]["fingers"]}
+    count = len(_force_vectors(plan, steps[0]))
+    arrows = ax.quiver(np.zeros(count), np.zeros(count), np.zeros(count), np.zeros(count), color=_FORCE_COLOUR,
+                       angles="xy", scale_units="xy", scale=1.0, units="xy", width=0.003, minlength=0, animated=True)
+    title = ax.set_title(" ", fontsize=10, animated=True)
+    fig.canvas.draw()
+    background = fig.canvas.copy_from_bbox(fig.bbox)
+    order = [(k, f) for k in range(len(steps)) for f in range(1 if k == len(steps) - 1 else _FRAMES_PER_KNOT)]
+
+    def render(i: int) -> np.ndarray:
+        k, frame = order[i]
+        alpha = frame / _FRAMES_PER_KNOT
+        state = steps[k] if k == len(steps) - 1 else _interpolate(steps[k], steps[k + 1], alpha)
+        for name, pose in state["bodies"].items():
+            boxes[name].set_xy(_box_outline(bodies[name], pose)[:-1])
+        for name, p in state["fingers"].items():
+            fingers[name].set_data([p[0]], [p[1]])
+        vectors = [(point, force) if frame == 0 and np.linalg.norm(force) > 1e-6 * weight else (point, 0 * force)
+                   for point, force in _force_vectors(plan, steps[k])]
+        arrows.set_offsets([point for point, _ in vectors])
+        arrows.set_UVC(*np.array([force * arrow_scale for _, force in vectors]).T)
+        title.set_text(f"{plan['task']['name']}   t = {steps[k]['t'] + alpha * plan['task']['time_step']:.2f} s")
+        fig.canvas.restore_region(background)
+        for artist in (*boxes.values(), *fingers.values(), arrows, title):
+            ax.draw_artist(artist)
+        return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+
+    return Frames(len(order), fps, render, lambda: plt.close(fig))
 
 
-def write_media(plan: Mapping[str, Any], out_dir: str | Path, stem: str = "plan") -> dict[str, Path]:
-    """Write ``<stem>.png``, ``<stem>.gif`` and, if ffmpeg is installed, ``<stem>.mp4``."""
-    from contactplan.viz import media
+def animate_plan(plan: Mapping[str, Any], path: str | Path, fps: int = 12, progress: bool = False) -> Path:
+    """Animate a plan (:func:`plan_frames`) to ``path`` (``.gif`` or ``.mp4``).
 
-    return media.write_media(plot_forces_and_modes, animate_plan, plan, out_dir, stem)
+    Raises:
+        InputError: another suffix.
+        RuntimeError: an ``.mp4`` was asked for but no ffmpeg exists.
+    """
+    check_suffix(Path(path))
+    return encode(plan_frames(plan, fps), [path], progress)[0]
+
+
+def write_media(plan: Mapping[str, Any], out_dir: str | Path, stem: str = "plan", progress: bool = False) -> dict[str, Path]:
+    """Write ``<stem>.png``, ``<stem>.gif`` and ``<stem>.mp4`` (see :func:`contactplan.viz.media.write_media`)."""
+    return media.write_media(plot_forces_and_modes, plan_frames, plan, out_dir, stem, progress)

@@ -2,8 +2,9 @@
 
 * :func:`plot_plan` -- one PNG: the workspace with slider / pusher snapshots, paths,
   goal and contact forces, next to time series of |F|, the slider pose and the modes.
-* :func:`animate_plan` -- a GIF (Pillow) or MP4 (ffmpeg) of the slider and pusher.
-* :func:`write_media` -- both of them (and the MP4 if ffmpeg is installed) in a folder.
+* :func:`plan_frames` -- the animation of the slider and pusher (:class:`~contactplan.viz.media.Frames`);
+  :func:`animate_plan` writes it to a GIF or an MP4.
+* :func:`write_media` -- the PNG, the GIF and the MP4 in a folder.
 
 Between knots the slider pose is interpolated linearly; the pusher is interpolated
 linearly in the slider frame over intervals in contact (nonzero force, the pusher
@@ -27,6 +28,8 @@ from shapely.ops import unary_union
 from contactplan.errors import InputError, check_finite
 from contactplan.pushing.problem import rotation
 from contactplan.pushing.reference import FORCE_TOL_N, contact_intervals, interpolate_knots
+from contactplan.viz import media
+from contactplan.viz.media import Frames, check_suffix, encode
 
 logger = logging.getLogger(__name__)
 
@@ -425,107 +428,45 @@ def plot_plan(plan: dict, path: str | Path) -> Path:
     return path
 
 
-def _freeze(fig, ax) -> None:
-    """Replace everything drawn so far by one image of it (laid out once), to draw frames fast.
+def plan_frames(plan: dict, fps: int = 20, duration_s: float | None = None) -> Frames:
+    """The animation of a pushing plan: slider, pusher, contact force, time and mode.
 
-    Frames then render only the moving artists added afterwards; ``fig`` must be saved at its
-    own dpi.
-    """
-    fig.canvas.draw()
-    fig.set_layout_engine("none")
-    image = np.asarray(fig.canvas.buffer_rgba()).copy()
-    for artist in (*ax.lines, *ax.patches, *ax.texts, *ax.collections, ax.title, *fig.legends):
-        artist.set_visible(False)
-    ax.set_axis_off()
-    fig.figimage(image, origin="upper", zorder=-1)
-
-
-def animate_plan(plan: dict, path: str | Path, fps: int = 20, duration_s: float | None = None) -> Path:
-    """Animate a pushing plan to a GIF (Pillow) or MP4 (ffmpeg) and return its path.
-
-    Frames sample time evenly over [t0, tN]; repeated knot times are skipped over.
-
-    Args:
-        plan: a plan dict in the ``contactplan.pushing.plan/1`` format.
-        path: ``*.gif`` or ``*.mp4`` (parent folders are created).
-        fps: frames per second of the file.
-        duration_s: length of the animation; by default the plan's own duration,
-            clamped to 100-150 frames to keep GIFs small.
-
-    Raises:
-        InputError: if the plan is malformed, ``fps`` or ``duration_s`` is not positive,
-            or the suffix is neither ``.gif`` nor ``.mp4``.
-        RuntimeError: for ``.mp4`` when ffmpeg is not installed.
+    Frames sample time evenly over [t0, tN] (repeated knot times are skipped over); by default
+    the plan's own duration, clamped to 100-150 frames. The scene is drawn once; each frame
+    restores it and draws only the moving artists (matplotlib blitting). Raises InputError
+    if the plan is malformed or ``fps`` or ``duration_s`` is not positive.
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-    from matplotlib.animation import FFMpegWriter, PillowWriter
-    from matplotlib.patches import Circle
-    from matplotlib.patches import Polygon as PolygonPatch
+    from matplotlib.patches import Circle, Polygon as PolygonPatch
 
-    path = Path(path)
-    suffix = path.suffix.lower()
-    if suffix not in (".gif", ".mp4"):
-        raise InputError(f"Animation file must end in .gif or .mp4, got {path.name!r}.")
     if fps <= 0 or (duration_s is not None and duration_s <= 0):
         raise InputError(f"fps and duration_s must be positive, got fps={fps}, duration_s={duration_s}.")
-    if suffix == ".mp4" and not FFMpegWriter.isAvailable():
-        raise RuntimeError(
-            "Writing an MP4 needs ffmpeg, which is not on PATH; install ffmpeg or write a .gif."
-        )
     traj = _parse(plan)
-    path.parent.mkdir(parents=True, exist_ok=True)
-
     t0, t_end = traj.t[0], traj.t[-1]
-    if duration_s is None:
-        n_frames = int(np.clip(round((t_end - t0) * fps), *_GIF_FRAMES))
-    else:
-        n_frames = max(2, round(duration_s * fps))
-    times = np.linspace(t0, t_end, n_frames)
-    arrow_scale = _arrow_scale(traj)
+    n_frames = int(np.clip(round((t_end - t0) * fps), *_GIF_FRAMES)) if duration_s is None else max(2, round(duration_s * fps))
+    times, arrow_scale = np.linspace(t0, t_end, n_frames), _arrow_scale(traj)
 
     fig, ax = plt.subplots(figsize=(traj.workspace_width(4.6) + 1.0, 5.2), dpi=_GIF_DPI, layout="constrained")
     _draw_scene(ax, traj)
     ax.set_title(_title(traj), fontsize=9)
-    fig.legend(
-        handles=_legend_handles(bool(np.any(traj.contact))),
-        loc="outside lower center",
-        ncol=3,
-        fontsize=7,
-        frameon=False,
-    )
-    _freeze(fig, ax)
-    slider = PolygonPatch(traj.corners, closed=True, fc="tab:blue", ec="navy", alpha=0.55, lw=1.2, zorder=3.5)
-    ax.add_patch(slider)
-    pusher = ax.add_patch(Circle(traj.p[0], traj.radius, fc="0.5", ec="k", lw=0.8, zorder=5))
-    arrow = ax.quiver(
-        [0.0],
-        [0.0],
-        [0.0],
-        [0.0],
-        color=_FORCE_COLOUR,
-        angles="xy",
-        scale_units="xy",
-        scale=1.0,
-        width=0.008,
-        headwidth=4,
-        headlength=5,
-        zorder=6,
-    )
-    label = ax.text(
-        0.02,
-        0.97,
-        "",
-        transform=ax.transAxes,
-        va="top",
-        fontsize=9,
-        family="monospace",
-        bbox={"fc": "w", "ec": "0.7", "alpha": 0.85},
-    )
+    fig.legend(handles=_legend_handles(bool(np.any(traj.contact))), loc="outside lower center", ncol=3, fontsize=7, frameon=False)
+    fig.canvas.draw()
+    fig.set_layout_engine("none")  # laid out once: the moving artists must not move the axes
+    slider = ax.add_patch(PolygonPatch(traj.corners, closed=True, fc="tab:blue", ec="navy", alpha=0.55, lw=1.2, zorder=3.5, animated=True))
+    pusher = ax.add_patch(Circle(traj.p[0], traj.radius, fc="0.5", ec="k", lw=0.8, zorder=5, animated=True))
+    arrow = ax.quiver([0.0], [0.0], [0.0], [0.0], color=_FORCE_COLOUR, angles="xy", scale_units="xy", scale=1.0,
+                      width=0.008, headwidth=4, headlength=5, zorder=6, animated=True)
+    label = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=9, family="monospace",
+                    bbox={"fc": "w", "ec": "0.7", "alpha": 0.85}, animated=True)
+    canvas = fig.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)  # the scene without the animated artists
 
-    def update(time: float) -> None:
+    def render(i: int) -> np.ndarray:
+        time = times[i]
         pose, centre, k = _state_at(traj, time)
         slider.set_xy(_to_world(traj.corners, pose))
         pusher.set_center(centre)
@@ -535,24 +476,24 @@ def animate_plan(plan: dict, path: str | Path, fps: int = 20, duration_s: float 
         if touching:
             arrow.set_offsets([_contact_point(traj, pose, centre)])
             arrow.set_UVC(*(traj.f[k] * arrow_scale))
-        label.set_text(
-            f"t = {time:5.2f} s\n{traj.modes[k]}"
-            + (f"  |F| = {np.linalg.norm(traj.f[k]):.3f} N" if touching else "")
-        )
+        label.set_text(f"t = {time:5.2f} s\n{traj.modes[k]}" + (f"  |F| = {np.linalg.norm(traj.f[k]):.3f} N" if touching else ""))
+        canvas.restore_region(background)
+        for artist in (slider, pusher, arrow, label):
+            ax.draw_artist(artist)
+        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
-    # Drive the writer directly: FuncAnimation.save would draw every frame twice.
-    writer = PillowWriter(fps=fps) if suffix == ".gif" else FFMpegWriter(fps=fps, bitrate=1800)
-    with writer.saving(fig, str(path), dpi=_GIF_DPI):
-        for time in times:
-            update(time)
-            writer.grab_frame()
-    plt.close(fig)
-    logger.info("wrote plan animation %s (%d frames at %d fps)", path, n_frames, fps)
-    return path
+    return Frames(n_frames, fps, render, lambda: plt.close(fig))
 
 
-def write_media(plan: dict, out_dir: Path, stem: str = "plan") -> dict[str, Path]:
-    """Write ``<stem>.png``, ``<stem>.gif`` and, if ffmpeg is installed, ``<stem>.mp4``."""
-    from contactplan.viz import media
+def animate_plan(plan: dict, path: str | Path, fps: int = 20, duration_s: float | None = None, progress: bool = False) -> Path:
+    """Animate a pushing plan (:func:`plan_frames`) to a ``.gif`` or ``.mp4`` and return its path.
 
-    return media.write_media(plot_plan, animate_plan, plan, out_dir, stem)
+    Raises InputError for a malformed plan or another suffix (see :func:`contactplan.viz.media.encode`).
+    """
+    check_suffix(Path(path))
+    return encode(plan_frames(plan, fps, duration_s), [path], progress)[0]
+
+
+def write_media(plan: dict, out_dir: Path, stem: str = "plan", progress: bool = False) -> dict[str, Path]:
+    """Write ``<stem>.png``, ``<stem>.gif`` and ``<stem>.mp4`` (see :func:`contactplan.viz.media.write_media`)."""
+    return media.write_media(plot_plan, plan_frames, plan, out_dir, stem, progress)

@@ -1,0 +1,5 @@
+"""``python -m contactplan.cli``: the ``contactplan`` command."""
+
+from contactplan.cli import main
+
+raise SystemExit(main())
