@@ -9,4 +9,4 @@ OUT="${1:-$ROOT/out/demo}"
 "$VENV/bin/contactplan" push --slider box --start=-0.15,0.05,1.2 --out "$OUT"
 "$VENV/bin/contactplan" check "$OUT/plan.json"
 "$VENV/bin/contactplan" simulate "$OUT/plan.json" --closed-loop --replan 2
-echo "[contactplan] done: $OUT/plan.json, $OUT/plan.png, $OUT/plan.gif, $OUT/sim_closed_loop.png"
+echo "[contactplan] done: $OUT/plan.json, $OUT/plan.png, $OUT/plan.gif, $OUT/plan.mp4, $OUT/sim_closed_loop.png (log: $OUT/contactplan.log)"

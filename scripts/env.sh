@@ -2,9 +2,9 @@
 # Create (once) the project's virtual environment in .venv and install contactplan into it.
 #
 # The interpreter is the one scripts/find_python.sh finds ($PYTHON, python3.13/3.12/3 on
-# PATH, or a pyenv version >= 3.12 in ~/.pyenv/versions). The first install downloads
-# about 190 MB (drake, numpy, scipy, matplotlib, the ffmpeg of imageio-ffmpeg...) and
-# fills about 630 MB; pip shows its progress. Source this file or run it; it exports VENV.
+# PATH, or a pyenv version >= 3.12 in ~/.pyenv/versions). The first install fills about
+# 620 MB (drake and its solvers, scipy, numpy, matplotlib, the 80 MB ffmpeg of imageio-ffmpeg);
+# pip shows its progress. Source this file or run it; it exports VENV.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -22,7 +22,7 @@ if ! venv_ok; then
 fi
 stamp="$VENV/.contactplan-installed"
 if [ ! -f "$stamp" ] || [ "$ROOT/pyproject.toml" -nt "$stamp" ]; then
-  echo "[contactplan] installing contactplan[$EXTRAS] and its dependencies into $VENV (first time: ~190 MB download, ~630 MB on disk)"
+  echo "[contactplan] installing contactplan[$EXTRAS] and its dependencies into $VENV (first time only: ~620 MB)"
   "$VENV/bin/python" -m pip install --quiet --upgrade pip
   "$VENV/bin/python" -m pip install --progress-bar on -e "$ROOT[$EXTRAS]"
   touch "$stamp"

@@ -145,3 +145,31 @@ def test_check_load_plan_names_what_a_file_is(tmp_path):
     path.write_text('"a string"')
     with pytest.raises(ValueError, match="is not a plan file: a JSON string"):
         check.load_plan(path)
+
+
+def test_a_goal_at_the_start_reports_the_plans_modes_and_no_negative_zero_gap(tmp_path, capsys, monkeypatch):
+    """What the planner returns for a goal equal to the start (one free mode, the cost under the
+    bound by the solver's tolerance), as the summary and the stage line report it."""
+    from contactplan.pushing.plan import Plan
+
+    document = plan_document([knot(0.0, [0.0, 0.0, 0.0], (-0.3, 0.0)), knot(1.0, [0.0, 0.0, 0.0], (-0.3, 0.0))])
+    document.update(modes=["free_start2_r2"], lower_bound=0.038233199172968205, cost=0.03823307622181023,
+                    gap=-3.2158218678161794e-06, stats={"times": {"total": 1.0}})
+    monkeypatch.setattr(isolation, "plan_in_child", lambda problem, plan=None: Plan(document))
+    assert main(["push", "--slider", "box", "--start", "0,0,0", "--no-media", "--out", str(tmp_path)]) == 0
+    captured = capsys.readouterr()
+    summary = json.loads(captured.out)
+    assert summary["modes"] == json.loads((tmp_path / "plan.json").read_text())["modes"] == ["free_start2_r2"]
+    assert "gap 0.00 %, 0 contact(s)" in captured.err and "-0.00" not in captured.err
+
+
+@pytest.mark.slow
+def test_a_goal_at_the_start_end_to_end(tmp_path):
+    from cli_processes import run
+
+    done = run("push", "--slider", "box", "--start", "0,0,0", "--no-media", "--out", str(tmp_path))
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout)
+    document = json.loads((tmp_path / "plan.json").read_text())
+    assert summary["modes"] == document["modes"] and all(not m.startswith("face") for m in document["modes"])
+    assert "-0.00" not in done.stderr and abs(document["gap"]) < 1e-3

@@ -4,10 +4,13 @@ that no log line lands on, and a plan's files and summary (real plans, real simu
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import pty
+import struct
 import subprocess
+import termios
 import time
 
 import pytest
@@ -96,6 +99,7 @@ def test_verbosity_and_drakes_warnings(handmade_plan, tmp_path, flag):
 def _on_a_terminal(argv: list[str], timeout: float = 120) -> tuple[int, str]:
     """Run the CLI with its stderr on a pseudo-terminal; (exit code, what the terminal got)."""
     master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 40, 120, 0, 0))  # 40 rows, 120 columns
     process = subprocess.Popen(command(*argv), stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=slave, env=env())
     os.close(slave)
     chunks, deadline = [], time.monotonic() + timeout
