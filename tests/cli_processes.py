@@ -21,7 +21,8 @@ def env() -> dict:
 
 
 def command(*argv: str) -> list[str]:
-    return [sys.executable, "-m", "contactplan.cli", *argv]
+    """The ``contactplan`` command (the console script's entry point, in this interpreter)."""
+    return [sys.executable, "-c", "import sys; from contactplan.cli import main; sys.exit(main())", *argv]
 
 
 def run(*argv: str, timeout: float = 600, cwd: Path | None = None) -> subprocess.CompletedProcess:
