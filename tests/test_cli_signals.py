@@ -37,7 +37,7 @@ def test_a_signal_stops_the_planner_child_and_exits_with_one_line(tmp_path, sign
     assert returncode == code
     assert error_lines(stderr) == [f"contactplan push: {word} ({signum.name}); child processes stopped, no partial files left"]
     assert "Traceback" not in stderr and stdout == ""
-    assert wait_for(lambda: not alive(child), 5.0), f"the planner's process {child} is still running"
+    assert wait_for(lambda: not alive(child), 1.5), f"the planner's process {child} is still running"
     _no_outputs(out)
 
 
@@ -64,7 +64,7 @@ def test_a_killed_cli_takes_its_planner_child_with_it(tmp_path):
         (child,) = wait_for_children(cli, 1)
         os.kill(cli.pid, signal.SIGKILL)
         cli.wait(timeout=10)
-        assert wait_for(lambda: not alive(child), 5.0), f"the planner's process {child} outlived the CLI"
+        assert wait_for(lambda: not alive(child), 1.5), f"the planner's process {child} outlived the CLI"
     finally:
         if cli.poll() is None:
             os.killpg(cli.pid, signal.SIGKILL)
@@ -85,7 +85,7 @@ def test_sigterm_stops_every_process_of_a_batch(tmp_path):
             os.killpg(cli.pid, signal.SIGKILL)
     assert returncode == 143
     assert error_lines(stderr) == ["contactplan push: terminated (SIGTERM); child processes stopped, no partial files left"]
-    assert wait_for(lambda: not any(alive(p) for p in planners), 5.0), "a planner process outlived the batch"
+    assert wait_for(lambda: not any(alive(p) for p in planners), 1.5), "a planner process outlived the batch"
     assert children(cli.pid) == []
     assert not (out / "summary.json").exists()
     assert not [p for p in out.rglob("*") if ".partial" in p.name]

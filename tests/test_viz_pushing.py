@@ -89,3 +89,10 @@ def test_animation_rejects_unknown_suffix_and_missing_ffmpeg(tmp_path, monkeypat
     with pytest.raises(RuntimeError, match="ffmpeg"):
         animate_plan(plan, tmp_path / "plan.mp4")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_without_ffmpeg_the_media_are_the_png_and_the_gif(tmp_path, monkeypatch, caplog):
+    monkeypatch.setenv("IMAGEIO_FFMPEG_EXE", str(tmp_path / "no-ffmpeg-here"))
+    media = write_media(_square_push_plan(), tmp_path / "out")
+    assert sorted(media) == ["gif", "png"] and sorted(p.name for p in (tmp_path / "out").iterdir()) == ["plan.gif", "plan.png"]
+    assert "writing plan.gif only" in caplog.text

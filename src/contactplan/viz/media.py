@@ -172,17 +172,23 @@ def write_media(
     progress: bool = False,
 ) -> dict[str, Path]:
     """Write ``<stem>.png`` with ``plot``, and ``<stem>.gif`` and ``<stem>.mp4`` from one
-    rendering of ``animation(plan)``; every file atomically.
+    rendering of ``animation(plan)``; every file atomically. Without an ffmpeg (a platform the
+    imageio-ffmpeg wheel has no binary for) the MP4 is skipped with a warning.
 
     Returns:
-        {"png": ..., "gif": ..., "mp4": ...}
+        {"png": ..., "gif": ..., "mp4": ...} ("mp4" missing without ffmpeg).
     """
     from contactplan.outputs import atomic_path
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    png = out_dir / f"{stem}.png"
-    with atomic_path(png) as temporary:
+    media = {"png": out_dir / f"{stem}.png", "gif": out_dir / f"{stem}.gif", "mp4": out_dir / f"{stem}.mp4"}
+    try:
+        ffmpeg_executable()
+    except RuntimeError as exc:
+        log.warning("%s: writing %s.gif only", exc, stem)
+        del media["mp4"]
+    with atomic_path(media["png"]) as temporary:
         plot(plan, temporary)
-    gif, mp4 = encode(animation(plan), [out_dir / f"{stem}.gif", out_dir / f"{stem}.mp4"], progress)
-    return {"png": png, "gif": gif, "mp4": mp4}
+    encode(animation(plan), [media[kind] for kind in ("gif", "mp4") if kind in media], progress)
+    return media
