@@ -63,7 +63,7 @@ def test_restrictions_solved_together_match_drakes_one_by_one():
     jobs = [(g, p) for g in graphs[:2] for p in (("s", "B1", "B2", "t"), ("s", "A", "t"))] + [(graphs[2], ("s", "A", "t"))]
     together = restrict_all(jobs, SolverChoice(), threads=2)
     assert [c.cost for c in together[:4]] == pytest.approx([7.5, 10.0, 7.5, 10.0], abs=1e-5)
-    assert together[4].cost == np.inf and together[4].status == "InfeasibleConstraints"
+    assert together[4].cost == np.inf and together[4].status == "infeasible"
     for (graph, path), candidate in zip(jobs[:4], together):
         alone = restrict(graph, path, SolverChoice())
         assert candidate.vertices == path and candidate.cost == pytest.approx(alone.cost, abs=1e-6)
@@ -85,7 +85,7 @@ def test_relaxations_of_several_graphs_in_threads_mark_the_infeasible_ones():
     solutions = solve_relaxations([two_routes(), unreachable(), two_routes(on_out_edges=True)], "s", "t", SolverChoice(), threads=2, preprocessing=False)
     assert solutions[1] is None
     assert solutions[0].lower_bound <= 7.5 + 1e-5
-    assert solutions[2].lower_bound == pytest.approx(7.5, abs=1e-4)
+    assert solutions[2].lower_bound == pytest.approx(7.5, rel=1e-4) and solutions[2].lower_bound <= 7.5
 
 
 def test_programs_on_outgoing_edges_keep_the_optimum():
@@ -93,7 +93,7 @@ def test_programs_on_outgoing_edges_keep_the_optimum():
     # cost the same and the relaxation still bounds them from below.
     g = two_routes(on_out_edges=True)
     relaxed = solve_relaxation(g, "s", "t", SolverChoice(), preprocessing=False)
-    assert relaxed.lower_bound == pytest.approx(7.5, abs=1e-4)
+    assert relaxed.lower_bound == pytest.approx(7.5, rel=1e-4) and relaxed.lower_bound <= 7.5
     assert restrict(g, ("s", "B1", "B2", "t"), SolverChoice()).cost == pytest.approx(7.5, abs=1e-5)
     assert restrict(g, ("s", "A", "t"), SolverChoice()).cost == pytest.approx(10.0, abs=1e-5)
 
@@ -111,7 +111,7 @@ def test_vertices_sharing_one_program_get_their_own_variables(on_out_edges):
         g.add_vertex(name, shared, on_out_edges=on_out_edges)
     for u, v in (("s", "A"), ("A", "t"), ("s", "B1"), ("B1", "B2"), ("B2", "t")):
         g.add_edge(u, v, port_u="state" if u == "s" else "last", port_v="state" if v == "t" else "first")
-    assert solve_relaxation(g, "s", "t", SolverChoice(), preprocessing=False).lower_bound == pytest.approx(7.5, abs=1e-4)
+    assert solve_relaxation(g, "s", "t", SolverChoice(), preprocessing=False).lower_bound == pytest.approx(7.5, rel=1e-4)
     best = restrict(g, ("s", "B1", "B2", "t"), SolverChoice())
     assert best.cost == pytest.approx(7.5, abs=1e-5)
     assert best.values["B1"] == pytest.approx([0.0, 1.5], abs=1e-4)
@@ -135,7 +135,7 @@ def test_forbidden_vertex_moves_the_flow_until_allowed_again():
     g = two_routes()
     g.forbid_entering("B2")
     relaxed = solve_relaxation(g, "s", "t", SolverChoice())
-    assert relaxed.lower_bound == pytest.approx(10.0, abs=1e-4)
+    assert relaxed.lower_bound == pytest.approx(10.0, rel=1e-4) and relaxed.lower_bound <= 10.0
     assert sample_paths(g, "s", "t", relaxed, 3) == [("s", "A", "t")]
     g.allow_all()
     assert solve_relaxation(g, "s", "t", SolverChoice()).lower_bound <= 7.5 + 1e-5

@@ -11,6 +11,7 @@ path, for the tightest bound the vertex sets give).
 
 from contactplan.gcs.graph import ConvexGraph, VertexProgram
 from contactplan.gcs.shortest_path import (
+    BoundKind,
     PathBound,
     PathCandidate,
     RelaxedSolution,
@@ -19,11 +20,13 @@ from contactplan.gcs.shortest_path import (
     path_bound,
     restrict,
     restrict_all,
+    sample_paths,
     solve_relaxation,
     solve_relaxations,
 )
 
 __all__ = [
+    "BoundKind",
     "ConvexGraph",
     "PathBound",
     "PathCandidate",
@@ -34,6 +37,7 @@ __all__ = [
     "path_bound",
     "restrict",
     "restrict_all",
+    "sample_paths",
     "solve_relaxation",
     "solve_relaxations",
 ]

@@ -91,6 +91,7 @@ class ProgramCache:
 
     templates: dict[tuple[int, bool], _Template] = field(default_factory=dict)
     port_maps: dict[int, tuple[VertexProgram, dict]] = field(default_factory=dict)
+    copies: dict[int, tuple[object, object]] = field(default_factory=dict)
 
 
 _CONIC = (
@@ -126,6 +127,7 @@ class ConvexGraph:
         self._points: dict[str, np.ndarray] = {}
         self._parts: dict[str, _Template] = {}
         self._edge_rows: dict[tuple[str, str], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
+        self.forbidden: set[tuple[str, str]] = set()
 
     def add_point(self, name: str, value: np.ndarray, port: str = "state") -> None:
         """A vertex fixed at ``value`` (source or target) exposing it as ``port``."""
@@ -269,6 +271,34 @@ class ConvexGraph:
                 prog.AddLinearEqualityConstraint(np.hstack([b for b, _ in parts]), rhs - constant, np.concatenate([x for _, x in parts]))
         return prog, xs
 
+    @property
+    def points(self) -> dict[str, np.ndarray]:
+        """The fixed vertices (source, target) and their values."""
+        return self._points
+
+    @property
+    def on_out_edges(self) -> set[str]:
+        """Vertices placed with ``on_out_edges``."""
+        return set(self._on_out_edges)
+
+    @property
+    def edge_rows(self) -> dict[tuple[str, str], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+        """Per edge (u, v) the port equations A [x_u[cols_u]; x_v[cols_v]] = rhs as
+        (A, rhs, cols_u, cols_v)."""
+        return self._edge_rows
+
+    def copy_data(self, name: str):
+        """The parsed program of vertex ``name`` (:class:`~contactplan.gcs.blocks.CopyData`),
+        once per program object for every graph sharing this graph's cache."""
+        from contactplan.gcs.blocks import copy_data
+        from contactplan.gcs.cost_bounds import refine_cost_bound
+
+        program = self._parts[name].program
+        cached = self._cache.copies.get(id(program))  # the entry holds the program: ids stay unique
+        if cached is None:
+            cached = self._cache.copies[id(program)] = (program, refine_cost_bound(copy_data(program)))
+        return cached[1]
+
     def vertex_values(self, name: str, result) -> np.ndarray:
         """Values of the program variables of vertex ``name`` in a GCS result."""
         return np.asarray(self.vertices[name].GetSolution(result), dtype=float)
@@ -278,11 +308,13 @@ class ConvexGraph:
         for (u, v), edge in self.edges.items():
             if v == name:
                 edge.AddPhiConstraint(False)
+                self.forbidden.add((u, v))
 
     def allow_all(self) -> None:
         """Remove every φ constraint set by :meth:`forbid_entering`."""
         for edge in self.edges.values():
             edge.ClearPhiConstraints()
+        self.forbidden.clear()
 
     def program_copies(self, name: str) -> int:
         """Edges whose copy of x_v carries the program of vertex ``name`` in the relaxation."""

@@ -1,11 +1,14 @@
 """Convex relaxation of the shortest path problem, path sampling and restriction.
 
 The relaxation replaces each binary edge variable by a flow φ_e ∈ [0, 1] and each
-vertex constraint x ∈ X by its perspective z ∈ φ X; its optimum is a certified lower
-bound on every path's cost. Paths are drawn from the flows (randomized rounding,
-Drake's ``SamplePaths``); on each path the *convex restriction* fixes the binaries and
-solves the remaining convex program. On a small acyclic graph the restrictions of *all*
-paths give the tightest bound the vertex sets allow (:func:`path_bound`).
+vertex constraint x ∈ X by its perspective z ∈ φ X (:mod:`~contactplan.gcs.relaxation`).
+It is solved as one sparse conic program by the ``clarabel`` wheel, and its lower bound
+is the *dual* bound (★) of :mod:`~contactplan.gcs.certificate`: valid for every path
+whatever the solver's accuracy. Paths are drawn from the flows
+(:mod:`~contactplan.gcs.sampling`); on each path the *convex restriction* fixes the
+binaries and solves the remaining convex program (Drake's ``SolveInParallel``). On a small
+acyclic graph the restrictions of *all* paths give the tightest bound the vertex sets
+allow (:func:`path_bound`).
 """
 
 from __future__ import annotations
@@ -13,14 +16,42 @@ from __future__ import annotations
 import logging
 import time
 from dataclasses import dataclass
+from enum import StrEnum
+from typing import Literal
 
 import numpy as np
 
 from contactplan.errors import InfeasibleProblemError, InputError, SolverError
+from contactplan.gcs.certificate import dual_bound, infeasibility_floor
+from contactplan.gcs.conic import ConicSolution, solve
+from contactplan.gcs.drake_solve import gcs_options, solve_shortest_path, solve_with_retries, solver_word
 from contactplan.gcs.graph import ConvexGraph
-from contactplan.relax.solvers import INFEASIBLE_STATUSES, SolverChoice, status_name
+from contactplan.gcs.paths import all_paths, count_paths
+from contactplan.gcs.relaxation import RelaxationProgram, assemble
+from contactplan.gcs.sampling import sample_flow_paths
+from contactplan.relax.solvers import INFEASIBLE_STATUSES, SolverChoice, SolveStatus, drake_status, status_name
 
 log = logging.getLogger(__name__)
+
+
+class BoundKind(StrEnum):
+    """What a relaxation's ``lower_bound`` is.
+
+    * ``DUAL`` -- the dual bound (★) of the projected dual iterate over the box of the
+      vertex programs: a lower bound on every path's cost at any solver accuracy;
+    * ``PRIMAL`` -- the solver's primal objective (solvers other than Clarabel, through
+      Drake): a bound only if the solve was exact.
+    """
+
+    DUAL = "dual"
+    PRIMAL = "primal"
+
+
+INFEASIBLE_FLOOR = 1e6
+"""A relaxation counts as infeasible when its certificate proves that no path costs less
+than this (in the graph's cost units): with a cost-implied box the proof covers paths up
+to a cost level (:func:`~contactplan.gcs.certificate.infeasibility_floor`); plans cost
+1–100 here."""
 
 
 @dataclass(frozen=True)
@@ -28,18 +59,36 @@ class RelaxedSolution:
     """Solution of the GCS convex relaxation.
 
     Attributes:
-        lower_bound: optimal cost of the relaxation.
-        flows: flow φ_e of every edge, keyed by (u, v) names.
-        result: the pydrake result (for vertex values and path sampling).
-        solve_time_s: wall-clock time of the solve.
-        status: solver status.
+        lower_bound: a lower bound on the cost of every source–target path, of kind
+            ``bound_kind``.
+        flows: flow φ_e of every edge, keyed by (u, v) names (0 on edges left out).
+        result: the solver's solution (:class:`~contactplan.gcs.conic.ConicSolution`, or
+            pydrake's result for ``PRIMAL`` bounds).
+        solve_time_s: wall-clock time of assembling and solving (all attempts).
+        status: :class:`~contactplan.relax.solvers.SolveStatus` of the solve whose bound
+            is kept (``INACCURATE``: even the re-solve stopped short of its tolerance; the
+            dual bound holds regardless).
+        bound_kind: see :class:`BoundKind`.
+        primal_objective, dual_objective: the solver's qᵀx and −bᵀz of the projected z.
+        correction: dual_objective − lower_bound (≥ 0): what inexactness costs the bound.
+        projection: how far the solver's dual iterate lay outside the dual cone (∞-norm).
+        solver: solver name; tolerance: the tolerance of the kept solve.
+        attempts: solves made (retries and re-solves included).
     """
 
     lower_bound: float
     flows: dict[tuple[str, str], float]
     result: object
     solve_time_s: float
-    status: str
+    status: SolveStatus
+    bound_kind: BoundKind = BoundKind.PRIMAL
+    primal_objective: float = float("nan")
+    dual_objective: float = float("nan")
+    correction: float = float("nan")
+    projection: float = float("nan")
+    solver: str = "clarabel"
+    tolerance: float = float("nan")
+    attempts: int = 1
 
 
 @dataclass(frozen=True)
@@ -50,166 +99,185 @@ class PathCandidate:
         vertices: vertex names in path order, source and target included.
         cost: optimal cost of the restriction (inf if it failed).
         values: {vertex name: values of the vertex program's variables}.
-        status: solver status of the restriction.
+        status: :class:`~contactplan.relax.solvers.SolveStatus` of the restriction.
         solve_time_s: wall-clock time of the restriction solve.
     """
 
     vertices: tuple[str, ...]
     cost: float
     values: dict[str, np.ndarray]
-    status: str
+    status: SolveStatus
     solve_time_s: float
 
 
-def _solver_options(choice: SolverChoice):
-    """Solver options for ``choice``. Clarabel keeps its own default of iterative refinement
-    of the KKT solves: without it the GCS programs ran 25 % faster, but Clarabel 0.11.1
-    (bundled with Drake) then panics in its PSD cone ("Eigval error") and aborts the process
-    on some machines, e.g. on 1 of 83 triangle restrictions of the test suite on an
-    AVX-512 Xeon."""
-    return choice.options()
-
-
-def _options(choice: SolverChoice, max_paths: int = 0, seed: int = 0):
-    """GCS options for ``choice`` (solver options of :func:`_solver_options`)."""
-    from pydrake.geometry.optimization import GraphOfConvexSetsOptions
-
-    options = GraphOfConvexSetsOptions()
-    options.convex_relaxation = True
-    options.preprocessing = True
-    options.max_rounded_paths = 0
-    options.solver = choice.make()
-    options.solver_options = _solver_options(choice)
-    options.max_rounding_trials = max(100, 20 * max_paths)
-    options.rounding_seed = seed
-    options.flow_tolerance = 1e-5
-    return options
-
-
-def _solver_status(result) -> str:
-    """The solver's own status word, when its details expose one (e.g. Clarabel)."""
-    try:
-        return f" ({result.get_solver_details().status})"
-    except (AttributeError, RuntimeError, TypeError):
-        return ""
-
-
-# Clarabel occasionally stops with NumericalError on these problems; each of these
-# settings (measured on the failing instances) lets it through. They are tried in order.
-_CLARABEL_RETRIES = (
-    ("iterative refinement", {"iterative_refinement_enable": 1}, True),
-    ("more static regularization", {"iterative_refinement_enable": 1, "static_regularization_constant": 1e-7}, True),
-    ("no equilibration", {"iterative_refinement_enable": 1, "equilibrate_enable": 0}, True),
-    ("no GCS preprocessing", {"iterative_refinement_enable": 1}, False),
+_RETRIES = (
+    ("default settings", {}),
+    ("more static regularization", {"static_regularization_constant": 1e-7}),
+    ("no equilibration", {"equilibrate_enable": False}),
 )
+"""Clarabel settings tried in turn after a numerical failure."""
+
+_TIGHTER = 1e-2
+"""An inexact solve is solved again at this fraction of the tolerance (at least 1e-10)."""
 
 
-def _solve_with_retries(choice: SolverChoice, solve, preprocessing: bool = True):
-    """``solve(options)`` with the default settings, then with each of ``_CLARABEL_RETRIES``
-    (Clarabel only) until it succeeds or proves infeasibility; returns (result, status, attempts).
+def _wheel_settings(choice: SolverChoice) -> dict:
+    """``choice.extra_options`` as settings of the ``clarabel`` wheel (same names as Drake's)."""
+    import clarabel
 
-    Without ``preprocessing`` the retry that only drops Drake's preprocessing is skipped.
-    """
-    from pydrake.solvers import ClarabelSolver
+    defaults = clarabel.DefaultSettings()
+    out = {}
+    for key, value in choice.extra_options:
+        current = getattr(defaults, key, None)
+        out[key] = bool(value) if isinstance(current, bool) else type(current)(value) if current is not None else value
+    return out
 
-    retries = [("default settings", {}, True)] + (list(_CLARABEL_RETRIES) if choice.name == "clarabel" else [])
-    if not preprocessing:
-        retries = [r for r in retries if r[2]]
-    for label, settings, preprocess in retries:
-        options = _options(choice)
-        options.preprocessing = preprocess and preprocessing
-        for key, value in settings.items():
-            options.solver_options.SetOption(ClarabelSolver.id(), key, value)
-        result = solve(options)
-        status = status_name(result)
-        if result.is_success() or status in INFEASIBLE_STATUSES:
-            break
-        log.info("%s stopped with %s%s under %s", choice.name, status, _solver_status(result), label)
-    return result, status, len(retries)
+
+def _solve_conic(relaxation: RelaxationProgram, choice: SolverChoice, tolerance: float, max_iter: int = 200):
+    """Solve with :data:`_RETRIES` after numerical failures; (solution, attempts)."""
+    base = _wheel_settings(choice)
+    for attempt, (label, settings) in enumerate(_RETRIES, start=1):
+        solution = solve(relaxation.program, tolerance, max_iter, {**base, **settings})
+        if solution.status not in (SolveStatus.NUMERICAL_ERROR, SolveStatus.UNBOUNDED):
+            return solution, attempt
+        log.info("clarabel stopped with %s under %s", solution.solver_status, label)
+    return solution, len(_RETRIES)
+
+
+def _infeasible(relaxation: RelaxationProgram, solution: ConicSolution, choice: SolverChoice) -> tuple[float, int]:
+    """The certified cost floor of a claim of infeasibility, re-solved at full tolerance
+    when the first certificate does not reach :data:`INFEASIBLE_FLOOR`."""
+    floor = infeasibility_floor(relaxation, solution.z)
+    if floor >= INFEASIBLE_FLOOR:
+        return floor, 0
+    settings = {**_wheel_settings(choice), "tol_infeas_abs": 1e-12, "tol_infeas_rel": 1e-12}
+    again = solve(relaxation.program, min(choice.tolerance, 1e-9), 400, settings)
+    return max(floor, infeasibility_floor(relaxation, again.z) if again.status.infeasible else 0.0), 1
 
 
 def solve_relaxation(
-    graph: ConvexGraph, source: str, target: str, choice: SolverChoice, preprocessing: bool = True
+    graph: ConvexGraph,
+    source: str,
+    target: str,
+    choice: SolverChoice,
+    preprocessing: bool = True,
+    method: Literal["conic", "drake"] = "conic",
 ) -> RelaxedSolution:
     """Solve the GCS convex relaxation from ``source`` to ``target``.
 
-    A numerical failure of Clarabel is retried with the settings of ``_CLARABEL_RETRIES``.
-    ``preprocessing`` (Drake's removal of edges on no source-target path) costs one small
-    program per edge; it is useless on a graph where every edge lies on such a path.
+    With Clarabel (``method="conic"``, the default) the relaxation is assembled here and
+    solved by the ``clarabel`` wheel; its bound is the dual bound (``BoundKind.DUAL``). An
+    inexact solve (AlmostSolved, iteration limit) is solved again at 1/100 of the
+    tolerance and the higher certified bound kept; a claim of infeasibility is accepted
+    only where its certificate proves it (:data:`INFEASIBLE_FLOOR`), after a re-solve at
+    full tolerance if needed. Other solvers, or ``method="drake"``, go through Drake's
+    ``SolveShortestPath`` (``BoundKind.PRIMAL``), where ``preprocessing`` is Drake's
+    removal of edges on no source–target path (the conic assembly always drops them).
 
     Raises:
-        InfeasibleProblemError: no path is feasible even in the relaxation (e.g. the
-            goal cannot be reached).
-        SolverError: the conic solver failed numerically on every retry.
+        InfeasibleProblemError: no path is feasible even in the relaxation (certified).
+        SolverError: the solver failed numerically on every retry, or claimed an
+            infeasibility that its certificate does not prove.
     """
+    if method not in ("conic", "drake"):
+        raise InputError(f"method must be 'conic' or 'drake'; got {method!r}.")
+    if method == "drake" or choice.name != "clarabel":
+        return _solve_drake(graph, source, target, choice, preprocessing)
     start = time.perf_counter()
-    result, status, attempts = _solve_with_retries(
-        choice, lambda options: graph.gcs.SolveShortestPath(graph.vertices[source], graph.vertices[target], options), preprocessing
-    )
-    elapsed = time.perf_counter() - start
-    if not result.is_success():
-        if status in INFEASIBLE_STATUSES:
+    relaxation = assemble(graph, source, target)
+    if not relaxation.edges:
+        raise InfeasibleProblemError("the GCS relaxation is infeasible (no source-target walk through feasible vertices): the goal cannot be reached", status=SolveStatus.INFEASIBLE)
+    solution, attempts = _solve_conic(relaxation, choice, choice.tolerance)
+    tolerance = choice.tolerance
+    if solution.status.infeasible:
+        floor, extra = _infeasible(relaxation, solution, choice)
+        if floor >= INFEASIBLE_FLOOR:
             raise InfeasibleProblemError(
-                f"the GCS relaxation is infeasible ({choice.name} status {status}): the goal cannot be reached",
-                status=status,
+                f"the GCS relaxation is infeasible (certified: no path costs less than {floor:.3g}): the goal cannot be reached",
+                status=SolveStatus.INFEASIBLE,
             )
+        raise SolverError(f"clarabel claimed the GCS relaxation infeasible ({solution.solver_status}) but its certificate does not prove it", solver="clarabel", status=SolveStatus.INFEASIBLE_INACCURATE)
+    if not solution.status.usable:
         raise SolverError(
-            f"{choice.name} failed on the GCS relaxation with status {status}{_solver_status(result)} "
-            f"after {attempts} attempts",
-            solver=choice.name,
-            status=status,
+            f"clarabel failed on the GCS relaxation with status {solution.solver_status} after {attempts} attempts", solver="clarabel", status=solution.status
         )
+    certificate = dual_bound(relaxation, solution.z)
+    if solution.status is SolveStatus.INACCURATE:
+        tighter = max(choice.tolerance * _TIGHTER, 1e-10)
+        again, more = _solve_conic(relaxation, choice, tighter, 400)
+        attempts += more
+        if again.status.usable:
+            second = dual_bound(relaxation, again.z)
+            if second.bound >= certificate.bound or again.status is SolveStatus.OPTIMAL:
+                solution, certificate, tolerance = again, second, tighter
+        log.info("clarabel %s on the GCS relaxation: solved again at tolerance %.1e (%s)", "stopped short", tighter, again.solver_status)
+    if not np.isfinite(certificate.bound):
+        raise SolverError("the GCS relaxation's dual iterate certifies no bound (a reduced cost of the wrong sign on an unbounded variable)", solver="clarabel", status=solution.status)
+    flows = dict.fromkeys(graph.edges, 0.0)
+    phi = np.clip(solution.x[relaxation.box.phi], 0.0, 1.0)
+    flows.update(zip(relaxation.edges, map(float, phi)))
+    elapsed = time.perf_counter() - start
+    log.info("GCS relaxation: lower bound %.6g (dual, correction %.1e) in %.2f s (clarabel %s)", certificate.bound, certificate.correction, elapsed, solution.solver_status)
+    return RelaxedSolution(
+        certificate.bound, flows, solution, elapsed, solution.status, BoundKind.DUAL, solution.primal_objective,
+        certificate.dual_objective, certificate.correction, certificate.projection, "clarabel", tolerance, attempts,
+    )
+
+
+def _solve_drake(graph: ConvexGraph, source: str, target: str, choice: SolverChoice, preprocessing: bool) -> RelaxedSolution:
+    """The relaxation through Drake's ``SolveShortestPath`` (bound kind ``PRIMAL``)."""
+    start = time.perf_counter()
+    result, word, attempts = solve_shortest_path(graph, source, target, choice, preprocessing)
+    elapsed = time.perf_counter() - start
+    status = drake_status(result)
+    if not result.is_success():
+        if word in INFEASIBLE_STATUSES:
+            raise InfeasibleProblemError(f"the GCS relaxation is infeasible ({choice.name} status {word}): the goal cannot be reached", status=word)
+        raise SolverError(f"{choice.name} failed on the GCS relaxation with status {word}{solver_word(result)} after {attempts} attempts", solver=choice.name, status=word)
     flows = {key: float(result.GetSolution(edge.phi())) for key, edge in graph.edges.items()}
-    log.info("GCS relaxation: lower bound %.5g in %.2f s (%s)", result.get_optimal_cost(), elapsed, choice.name)
-    return RelaxedSolution(float(result.get_optimal_cost()), flows, result, elapsed, status)
+    cost = float(result.get_optimal_cost())
+    return RelaxedSolution(cost, flows, result, elapsed, status, BoundKind.PRIMAL, cost, solver=choice.name, tolerance=choice.tolerance, attempts=attempts)
 
 
 def solve_relaxations(
     graphs: list[ConvexGraph], source: str, target: str, choice: SolverChoice, threads: int = 2, preprocessing: bool = True
 ) -> list[RelaxedSolution | None]:
-    """:func:`solve_relaxation` of each graph, ``threads`` at a time (Drake releases the
-    GIL while the solver runs, so threads solve in parallel); None where the relaxation
-    is infeasible.
+    """:func:`solve_relaxation` of each graph, ``threads`` at a time (the ``clarabel``
+    wheel and Drake release the GIL while they solve, so threads solve in parallel);
+    None where the relaxation is infeasible (certified).
 
     Raises:
         SolverError: the solver failed numerically on one of the graphs.
     """
     from concurrent.futures import ThreadPoolExecutor
 
-    def solve(graph: ConvexGraph) -> RelaxedSolution | None:
+    def one(graph: ConvexGraph) -> RelaxedSolution | None:
         try:
             return solve_relaxation(graph, source, target, choice, preprocessing)
         except InfeasibleProblemError:
             return None
 
     with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:
-        return list(pool.map(solve, graphs))
+        return list(pool.map(one, graphs))
 
 
 def sample_paths(
     graph: ConvexGraph, source: str, target: str, relaxed: RelaxedSolution, max_paths: int, seed: int = 0
 ) -> list[tuple[str, ...]]:
-    """Up to ``max_paths`` distinct paths drawn from the relaxed flows (most likely first)."""
-    options = _options(SolverChoice(), max_paths, seed)
-    options.max_rounded_paths = max_paths
-    paths = graph.gcs.SamplePaths(graph.vertices[source], graph.vertices[target], relaxed.result, options)
-    named = []
-    for edges in paths:
-        names = [edges[0].u().name()] + [e.v().name() for e in edges]
-        named.append(tuple(names))
-    weight = {p: np.prod([relaxed.flows[(a, b)] for a, b in zip(p, p[1:])]) for p in named}
-    return sorted(named, key=lambda p: -weight[p])
+    """Up to ``max_paths`` distinct paths drawn from the relaxed flows, most likely first
+    (:func:`~contactplan.gcs.sampling.sample_flow_paths`, seeded by ``seed``)."""
+    return sample_flow_paths(relaxed.flows, source, target, max_paths, seed)
 
 
 def restrict(graph: ConvexGraph, path: tuple[str, ...], choice: SolverChoice) -> PathCandidate:
-    """Solve the convex restriction of the graph problem to ``path``.
-
-    A numerical failure of Clarabel is retried with the solver settings of ``_CLARABEL_RETRIES``.
-    """
+    """Solve the convex restriction of the graph problem to ``path`` (Drake's
+    ``SolveConvexRestriction``), retrying numerical failures of Clarabel with the settings
+    of :data:`~contactplan.gcs.drake_solve.CLARABEL_RETRIES`."""
     edges = [graph.edges[(a, b)] for a, b in zip(path, path[1:])]
     start = time.perf_counter()
-    result, status, _ = _solve_with_retries(choice, lambda options: graph.gcs.SolveConvexRestriction(edges, options), False)
+    result, _, _ = solve_with_retries(choice, lambda options: graph.gcs.SolveConvexRestriction(edges, options), False)
     elapsed = time.perf_counter() - start
+    status = drake_status(result)
     if not result.is_success():
         return PathCandidate(path, float("inf"), {}, status, elapsed)
     values = {name: graph.vertex_values(name, result) for name in path}
@@ -219,11 +287,10 @@ def restrict(graph: ConvexGraph, path: tuple[str, ...], choice: SolverChoice) ->
 def restrict_all(jobs: list[tuple[ConvexGraph, tuple[str, ...]]], choice: SolverChoice, threads: int = 2) -> list[PathCandidate]:
     """:func:`restrict` of each (graph, path), ``threads`` at a time.
 
-    Drake's ``SolveConvexRestriction`` holds the GIL, so restrictions solved through it run
-    one after the other; here each restriction is its own program
-    (:meth:`ConvexGraph.restriction`, the same program) and Drake's ``SolveInParallel``
-    solves them together. A restriction that fails numerically is solved again by
-    :func:`restrict`, with its retries.
+    Drake's ``SolveConvexRestriction`` holds the GIL, so each restriction is built as its
+    own program (:meth:`ConvexGraph.restriction`, the same program) and Drake's
+    ``SolveInParallel`` solves them together. A restriction that fails numerically is
+    solved again by :func:`restrict`, with its retries.
     """
     from pydrake.common import Parallelism
     from pydrake.solvers import SolveInParallel
@@ -231,21 +298,21 @@ def restrict_all(jobs: list[tuple[ConvexGraph, tuple[str, ...]]], choice: Solver
     if not jobs:
         return []
     built = [graph.restriction(path) for graph, path in jobs]
-    options = _solver_options(choice)
+    options = choice.options()
     solver_id = choice.make().solver_id()
     start = time.perf_counter()
     results = SolveInParallel([p for p, _ in built], [None] * len(built), [options] * len(built), [solver_id] * len(built), Parallelism(max(1, threads)), False)
     share = (time.perf_counter() - start) / len(built)
     out = []
     for (graph, path), (_, xs), result in zip(jobs, built, results):
-        status = status_name(result)
+        status = drake_status(result)
         if result.is_success():
             values = {name: x if x.dtype != object else np.asarray(result.GetSolution(x), dtype=float) for name, x in xs.items()}
             out.append(PathCandidate(path, float(result.get_optimal_cost()), values, status, share))
-        elif status in INFEASIBLE_STATUSES:
+        elif status_name(result) in INFEASIBLE_STATUSES:
             out.append(PathCandidate(path, float("inf"), {}, status, share))
         else:
-            log.info("%s stopped with %s on a restriction; solving it again with retries", choice.name, status)
+            log.info("%s stopped with %s on a restriction; solving it again with retries", choice.name, status_name(result))
             out.append(restrict(graph, path, choice))
     return out
 
@@ -256,53 +323,6 @@ def certified_cost(cost: float, status: str) -> float | None:
     if np.isfinite(cost):
         return float(cost)
     return np.inf if status in INFEASIBLE_STATUSES else None
-
-
-def _successors(graph: ConvexGraph) -> dict[str, list[str]]:
-    out: dict[str, list[str]] = {}
-    for u, v in graph.edges:
-        out.setdefault(u, []).append(v)
-    return out
-
-
-def count_paths(graph: ConvexGraph, source: str, target: str) -> int:
-    """Number of ``source``–``target`` paths (dynamic programming over the edges).
-
-    Raises:
-        InputError: a cycle is reachable from ``source`` (paths are then unbounded).
-    """
-    out = _successors(graph)
-    counts: dict[str, int] = {}
-    active: set[str] = set()
-
-    def count(u: str) -> int:
-        if u == target:
-            return 1
-        if u in counts:
-            return counts[u]
-        if u in active:
-            raise InputError(f"the graph has a cycle through {u!r}: its paths cannot be enumerated")
-        active.add(u)
-        counts[u] = sum(count(v) for v in out.get(u, ()))
-        active.discard(u)
-        return counts[u]
-
-    return count(source)
-
-
-def all_paths(graph: ConvexGraph, source: str, target: str) -> list[tuple[str, ...]]:
-    """Every ``source``–``target`` path of an acyclic graph (depth first, in edge order)."""
-    count_paths(graph, source, target)  # rejects cycles
-    out = _successors(graph)
-    paths: list[tuple[str, ...]] = []
-    stack: list[tuple[str, tuple[str, ...]]] = [(source, (source,))]
-    while stack:
-        u, prefix = stack.pop()
-        if u == target:
-            paths.append(prefix)
-            continue
-        stack.extend((v, prefix + (v,)) for v in reversed(out.get(u, [])))
-    return paths
 
 
 @dataclass(frozen=True)
