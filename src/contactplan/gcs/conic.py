@@ -78,8 +78,9 @@ def _clarabel_cones(cones):
     return [make[kind](size) for kind, size in cones if size > 0]
 
 
-def solve(program: ConicProgram, tolerance: float, max_iter: int = 200, settings: dict | None = None) -> ConicSolution:
-    """Solve ``program`` with the ``clarabel`` wheel at ``tolerance`` (gap and feasibility).
+def solve(program: ConicProgram, tolerance: float, max_iter: int = 200, settings: dict | None = None, feasibility: float | None = None) -> ConicSolution:
+    """Solve ``program`` with the ``clarabel`` wheel at ``tolerance`` (relative gap) and
+    ``feasibility`` (absolute gap and residuals; default ``tolerance``).
 
     ``settings``: further Clarabel settings by name (e.g. ``{"iterative_refinement_enable":
     False}``). The wheel releases the GIL while it solves, so threads solve in parallel.
@@ -91,8 +92,10 @@ def solve(program: ConicProgram, tolerance: float, max_iter: int = 200, settings
     options = clarabel.DefaultSettings()
     options.verbose = False
     options.max_iter = int(max_iter)
-    for key in ("tol_gap_abs", "tol_gap_rel", "tol_feas", "tol_ktratio"):
+    for key in ("tol_gap_rel", "tol_ktratio"):
         setattr(options, key, float(tolerance))
+    for key in ("tol_gap_abs", "tol_feas"):
+        setattr(options, key, float(tolerance if feasibility is None else feasibility))
     options.tol_infeas_abs = options.tol_infeas_rel = min(1e-8, float(tolerance))
     for key, value in (settings or {}).items():
         setattr(options, key, value)

@@ -22,7 +22,7 @@ from contactplan.gcs.relaxation import Box, RelaxationProgram, _Rows
 TOLERANCE = 1e-3
 """Solver tolerance of the one-copy programs (the bound is valid at any tolerance)."""
 
-MAX_ITERATIONS = 20
+MAX_ITERATIONS = 50
 """Iteration limit of the one-copy programs (likewise)."""
 
 

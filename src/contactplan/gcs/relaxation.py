@@ -17,7 +17,8 @@ y_e ∈ φ_e X_u, z_e ∈ φ_e X_v (points enter as y_e = φ_e x_u); then
   and spatial conservation Σ_in z_e = Σ_out y_e at every other vertex;
 * at a vertex v with edges (v, w) and (w, v) (w neither source nor target), Drake's
   two-cycle cuts: Σ_out φ − φ_vw − φ_wv ∈ [0, 1] and Σ_out y − y_vw − z_wv in that
-  multiple of X_v's set.
+  multiple of X_v's set (a path through v leaves by (v, w) or by another edge, and then
+  did not come from w).
 
 Edges fixed to φ = 0 (:meth:`~contactplan.gcs.graph.ConvexGraph.forbid_entering`) are
 left out, and so are edges on no source–target walk and edges next to a vertex whose
@@ -113,9 +114,10 @@ class _Rows:
         return ConicProgram(q, A, np.concatenate(rhs), tuple(cones))
 
 
-def _walk_edges(graph, source: str, target: str, empty: set[str]) -> list[tuple[str, str]]:
+def _walk_edges(graph, source: str, target: str, empty: set[str], preprocessing: bool) -> list[tuple[str, str]]:
     """Edges not forbidden, not next to a vertex whose program is infeasible (``empty``),
-    that lie on a source–target walk, in insertion order."""
+    that lie on a source–target walk (with ``preprocessing``, on a graph with cycles:
+    that pass :func:`~contactplan.gcs.preprocess.usable_edges`), in insertion order."""
     edges = [e for e in graph.edges if e not in graph.forbidden and e[0] not in empty and e[1] not in empty]
     out, into = {}, {}
     for u, v in edges:
@@ -132,7 +134,31 @@ def _walk_edges(graph, source: str, target: str, empty: set[str]) -> list[tuple[
         return seen
 
     ahead, behind = reach(source, out), reach(target, into)
-    return [(u, v) for u, v in edges if u in ahead and v in behind]
+    kept = [(u, v) for u, v in edges if u in ahead and v in behind]
+    if preprocessing and _has_cycle(kept):
+        from contactplan.gcs.preprocess import usable_edges
+
+        kept = usable_edges(kept, source, target)
+    return kept
+
+
+def _has_cycle(edges: list[tuple[str, str]]) -> bool:
+    """Whether the directed graph of ``edges`` has a cycle (Kahn's algorithm)."""
+    indegree: dict[str, int] = {}
+    out: dict[str, list[str]] = {}
+    for u, v in edges:
+        out.setdefault(u, []).append(v)
+        indegree[v] = indegree.get(v, 0) + 1
+        indegree.setdefault(u, 0)
+    ready = [n for n, d in indegree.items() if d == 0]
+    seen = 0
+    while ready:
+        seen += 1
+        for w in out.get(ready.pop(), ()):
+            indegree[w] -= 1
+            if indegree[w] == 0:
+                ready.append(w)
+    return seen < len(indegree)
 
 
 def _roles(graph, name: str, side: str, target: str) -> tuple[bool, bool]:
@@ -146,10 +172,11 @@ def _roles(graph, name: str, side: str, target: str) -> tuple[bool, bool]:
     return name == target, graph.costs_on_edges or name == target
 
 
-def assemble(graph, source: str, target: str) -> RelaxationProgram:
-    """The relaxation of ``graph`` from ``source`` to ``target`` (module docstring)."""
+def assemble(graph, source: str, target: str, preprocessing: bool = False) -> RelaxationProgram:
+    """The relaxation of ``graph`` from ``source`` to ``target`` (module docstring);
+    ``preprocessing`` as Drake's (:mod:`~contactplan.gcs.preprocess`)."""
     data: dict[str, CopyData] = {name: graph.copy_data(name) for name in graph.vertices if name not in graph.points}
-    edges = _walk_edges(graph, source, target, {name for name, d in data.items() if d.bounds.empty})
+    edges = _walk_edges(graph, source, target, {name for name, d in data.items() if d.bounds.empty}, preprocessing)
     rows = _Rows()
     q, box_cols = [], []  # objective pieces; (columns, group, lower, upper, slope, offset)
     next_col = 0
@@ -275,14 +302,15 @@ def _two_cycles(graph, rows, name, edges, phi, copies, o, i, source, target, d: 
         if w in (source, target) or w not in back:
             continue
         g_in = back[w]
-        scale_cols = np.concatenate([phi[o], [phi[g_in]]])
-        scale_vals = np.concatenate([np.where(np.array(o) == g_out, -1.0, 1.0), [-1.0]])
+        others = [g for g in o if g != g_out]
+        scale_cols = np.concatenate([phi[others], [phi[g_in]]]).astype(int)
+        scale_vals = np.concatenate([np.ones(len(others)), [-1.0]])
         # 0 ≤ Σ_out φ − φ_vw − φ_wv ≤ 1
         rows.add("nonneg", np.zeros(len(scale_cols), dtype=int), scale_cols, -scale_vals, [0.0])
         rows.add("nonneg", np.zeros(len(scale_cols), dtype=int), scale_cols, scale_vals, [1.0])
         # Σ_out y − y_vw − z_wv ∈ (Σ_out φ − φ_vw − φ_wv) X (the set's rows on combined columns)
         n = d.form.num_vars
-        ys = [(copies[edges[g]][0], -1.0 if g == g_out else 1.0) for g in o] + [(copies[edges[g_in]][1], -1.0)]
+        ys = [(copies[edges[g]][0], 1.0) for g in others] + [(copies[edges[g_in]][1], -1.0)]
         set_block = d.box if name in graph.on_out_edges else _merged(d.box, d.linear)
         for family, (L, _) in set_block.parts.items():
             rr, cc, vv = [], [], []

@@ -113,12 +113,20 @@ class PathCandidate:
 _RETRIES = (
     ("default settings", {}),
     ("more static regularization", {"static_regularization_constant": 1e-7}),
+    ("shorter steps", {"max_step_fraction": 0.95}),
     ("no equilibration", {"equilibrate_enable": False}),
 )
-"""Clarabel settings tried in turn after a numerical failure."""
+"""Clarabel settings tried in turn after a numerical failure or an inexact stop (a stall
+at AlmostSolved on a localized branch of the box went through with either of the first
+two alternatives)."""
 
-_TIGHTER = 1e-2
-"""An inexact solve is solved again at this fraction of the tolerance (at least 1e-10)."""
+ACCURACY = 1e-2
+"""The conic relaxation is solved at this fraction of ``SolverChoice.tolerance`` (relative
+gap), with residuals and absolute gap at most :data:`FEASIBILITY`: the correction of the
+dual bound grows with the dual residual times the box (benchmarks/RESULTS.md)."""
+
+FEASIBILITY = 1e-8
+"""Upper limit of Clarabel's ``tol_feas`` and ``tol_gap_abs`` in the conic relaxation."""
 
 
 def _wheel_settings(choice: SolverChoice) -> dict:
@@ -137,7 +145,7 @@ def _solve_conic(relaxation: RelaxationProgram, choice: SolverChoice, tolerance:
     """Solve with :data:`_RETRIES` after numerical failures; (solution, attempts)."""
     base = _wheel_settings(choice)
     for attempt, (label, settings) in enumerate(_RETRIES, start=1):
-        solution = solve(relaxation.program, tolerance, max_iter, {**base, **settings})
+        solution = solve(relaxation.program, tolerance, max_iter, {**base, **settings}, min(tolerance, FEASIBILITY))
         if solution.status not in (SolveStatus.NUMERICAL_ERROR, SolveStatus.UNBOUNDED):
             return solution, attempt
         log.info("clarabel stopped with %s under %s", solution.solver_status, label)
@@ -166,13 +174,16 @@ def solve_relaxation(
     """Solve the GCS convex relaxation from ``source`` to ``target``.
 
     With Clarabel (``method="conic"``, the default) the relaxation is assembled here and
-    solved by the ``clarabel`` wheel; its bound is the dual bound (``BoundKind.DUAL``). An
-    inexact solve (AlmostSolved, iteration limit) is solved again at 1/100 of the
-    tolerance and the higher certified bound kept; a claim of infeasibility is accepted
+    solved by the ``clarabel`` wheel at :data:`ACCURACY` times the tolerance; its bound
+    is the dual bound (``BoundKind.DUAL``). An inexact solve (AlmostSolved, iteration
+    limit) is solved again with the other settings of :data:`_RETRIES` until one
+    converges, keeping the highest certified bound (status ``INACCURATE`` if none did); a claim of infeasibility is accepted
     only where its certificate proves it (:data:`INFEASIBLE_FLOOR`), after a re-solve at
     full tolerance if needed. Other solvers, or ``method="drake"``, go through Drake's
-    ``SolveShortestPath`` (``BoundKind.PRIMAL``), where ``preprocessing`` is Drake's
-    removal of edges on no source–target path (the conic assembly always drops them).
+    ``SolveShortestPath`` (``BoundKind.PRIMAL``). ``preprocessing``: Drake's removal of
+    edges that lie on no source–target path (one small linear program per edge, on
+    graphs with cycles; on acyclic ones, and without it, edges on no source–target walk
+    are dropped by reachability).
 
     Raises:
         InfeasibleProblemError: no path is feasible even in the relaxation (certified).
@@ -184,11 +195,11 @@ def solve_relaxation(
     if method == "drake" or choice.name != "clarabel":
         return _solve_drake(graph, source, target, choice, preprocessing)
     start = time.perf_counter()
-    relaxation = assemble(graph, source, target)
+    relaxation = assemble(graph, source, target, preprocessing)
     if not relaxation.edges:
         raise InfeasibleProblemError("the GCS relaxation is infeasible (no source-target walk through feasible vertices): the goal cannot be reached", status=SolveStatus.INFEASIBLE)
-    solution, attempts = _solve_conic(relaxation, choice, choice.tolerance)
-    tolerance = choice.tolerance
+    tolerance = choice.tolerance * ACCURACY
+    solution, attempts = _solve_conic(relaxation, choice, tolerance)
     if solution.status.infeasible:
         floor, extra = _infeasible(relaxation, solution, choice)
         if floor >= INFEASIBLE_FLOOR:
@@ -202,15 +213,17 @@ def solve_relaxation(
             f"clarabel failed on the GCS relaxation with status {solution.solver_status} after {attempts} attempts", solver="clarabel", status=solution.status
         )
     certificate = dual_bound(relaxation, solution.z)
-    if solution.status is SolveStatus.INACCURATE:
-        tighter = max(choice.tolerance * _TIGHTER, 1e-10)
-        again, more = _solve_conic(relaxation, choice, tighter, 400)
-        attempts += more
+    base = _wheel_settings(choice)
+    for label, settings in _RETRIES[1:] if solution.status is SolveStatus.INACCURATE else ():
+        again = solve(relaxation.program, tolerance, 400, {**base, **settings}, min(tolerance, FEASIBILITY))
+        attempts += 1
+        log.info("clarabel stopped short on the GCS relaxation (%s): solved again with %s (%s)", solution.solver_status, label, again.solver_status)
         if again.status.usable:
             second = dual_bound(relaxation, again.z)
-            if second.bound >= certificate.bound or again.status is SolveStatus.OPTIMAL:
-                solution, certificate, tolerance = again, second, tighter
-        log.info("clarabel %s on the GCS relaxation: solved again at tolerance %.1e (%s)", "stopped short", tighter, again.solver_status)
+            if second.bound >= certificate.bound:
+                solution, certificate = again, second
+        if solution.status is SolveStatus.OPTIMAL:
+            break
     if not np.isfinite(certificate.bound):
         raise SolverError("the GCS relaxation's dual iterate certifies no bound (a reduced cost of the wrong sign on an unbounded variable)", solver="clarabel", status=solution.status)
     flows = dict.fromkeys(graph.edges, 0.0)
