@@ -136,10 +136,11 @@ def tighten(form: ProgramForm, rounds: int = 30) -> ProgramBounds:
         old_lo, old_hi = lo.copy(), hi.copy()
         np.minimum.at(hi, M.col, new_hi)
         np.maximum.at(lo, M.col, new_lo)
-        width = np.where(np.isfinite(old_hi - old_lo), np.abs(old_hi - old_lo), 1.0)
-        changed = (np.isfinite(hi) & ~np.isfinite(old_hi)) | (np.isfinite(lo) & ~np.isfinite(old_lo))
-        changed |= np.isfinite(old_hi) & (old_hi - hi > 1e-9 * (1 + width))
-        changed |= np.isfinite(old_lo) & (lo - old_lo > 1e-9 * (1 + width))
+        with np.errstate(invalid="ignore"):
+            width = np.where(np.isfinite(old_hi - old_lo), np.abs(old_hi - old_lo), 1.0)
+            changed = (np.isfinite(hi) & ~np.isfinite(old_hi)) | (np.isfinite(lo) & ~np.isfinite(old_lo))
+            changed |= np.isfinite(old_hi) & (old_hi - hi > 1e-9 * (1 + width))
+            changed |= np.isfinite(old_lo) & (lo - old_lo > 1e-9 * (1 + width))
         if np.any(lo > hi):
             return ProgramBounds(lo, hi, True, np.inf, np.zeros(form.num_vars), np.full(form.num_vars, np.inf))
         if not np.any(changed):

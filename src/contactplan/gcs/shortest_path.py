@@ -125,7 +125,7 @@ ACCURACY = 1e-2
 gap), with residuals and absolute gap at most :data:`FEASIBILITY`: the correction of the
 dual bound grows with the dual residual times the box (benchmarks/RESULTS.md)."""
 
-FEASIBILITY = 1e-8
+FEASIBILITY = 1e-9
 """Upper limit of Clarabel's ``tol_feas`` and ``tol_gap_abs`` in the conic relaxation."""
 
 
