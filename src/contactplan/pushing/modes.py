@@ -246,8 +246,11 @@ class FaceContactMode:
         lam = prog.NewContinuousVariables(K - 1, 2, f"{self.name}_lam")
         a = prog.NewContinuousVariables(1, f"{self.name}_a")[0]
         prog.AddBoundingBoxConstraint(self.contact_range[0], self.contact_range[1], a)
-        prog.AddBoundingBoxConstraint(0.0, self.max_force, lam[:, 0])
-        prog.AddBoundingBoxConstraint(-self.mu * self.max_force, self.mu * self.max_force, lam[:, 1])
+        # One binding per step: a bound enters the products of the band relaxation only
+        # where all its variables lie in one block (knot pair).
+        for k in range(K - 1):
+            prog.AddBoundingBoxConstraint(0.0, self.max_force, lam[k, 0])
+            prog.AddBoundingBoxConstraint(-self.mu * self.max_force, self.mu * self.max_force, lam[k, 1])
         r = self.contact_point(a)
         for k in range(K - 1):
             prog.AddLinearConstraint(lam[k, 1] <= self.mu * lam[k, 0])
