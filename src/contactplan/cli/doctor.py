@@ -14,7 +14,7 @@ import platform
 import sys
 from pathlib import Path
 
-DEPENDENCIES = ("numpy", "scipy", "matplotlib", "shapely", "pillow", "tqdm", "imageio-ffmpeg")
+DEPENDENCIES = ("numpy", "scipy", "matplotlib", "shapely", "pillow", "tqdm", "imageio-ffmpeg", "clarabel")
 SOLVERS = ("Clarabel", "Scs", "Csdp", "Snopt", "Ipopt")
 REQUIRED_SOLVERS = ("Clarabel", "Snopt", "Ipopt")
 
