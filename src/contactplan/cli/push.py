@@ -145,7 +145,7 @@ def run(args) -> int:
     from contactplan.isolation import plan_in_child
 
     problem = _problem(args, config)
-    out = open_output(args.out, args, () if args.no_media else PLAN_FILES)
+    out = open_output(args.out, args, PLAN_FILES[:1] if args.no_media else PLAN_FILES)
     logs.stage(log, "planning a push of %r; log: %s", problem.slider.name, logs.current_log_file())
     plan = plan_in_child(problem)
     path = outputs.write_json(out / "plan.json", plan.document)
