@@ -145,6 +145,18 @@ def configure(level: int = DEFAULT) -> None:
     logging.captureWarnings(True)
 
 
+def reset() -> None:
+    """Remove what :func:`configure` and :func:`log_to_file` installed (the command line does
+    at its end, so that a caller running it in-process keeps its own logging)."""
+    global _verbosity
+    root = logging.getLogger()
+    for handler in [h for h in root.handlers if getattr(h, _OURS, False)]:
+        root.removeHandler(handler)
+        handler.close()
+    logging.captureWarnings(False)
+    _verbosity = DEFAULT
+
+
 def log_to_file(folder: str | Path, header: str = "") -> Path:
     """Append every record from now on to ``folder/contactplan.log`` (created if needed;
     the folder must exist), starting with ``header``. Returns the file's path."""

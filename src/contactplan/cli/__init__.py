@@ -166,4 +166,4 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:  # noqa: BLE001 -- a bug: one line, the traceback with -v and in the log
         return _fail(prefix, f"internal error: {type(exc).__name__}: {exc}", EXIT_FAILED, exc)
     finally:
-        logs.close_log_file()
+        logs.reset()

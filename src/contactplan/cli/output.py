@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 import shlex
-import sys
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -17,7 +16,7 @@ def open_output(folder: Path, args, files: Iterable[str] = (), option: str = "--
     from contactplan import __version__
 
     folder = outputs.prepare_dir(folder, option, (*files, logs.LOG_FILE_NAME))
-    command = shlex.join(getattr(args, "argv", None) or sys.argv[1:])
+    command = shlex.join(getattr(args, "argv", None) or [str(getattr(args, "command", ""))])  # main sets argv
     logs.log_to_file(folder, f"contactplan {__version__}: {command}")
     return folder
 
