@@ -59,8 +59,10 @@ def _logging_setup() -> dict:
     }
 
 
-def _run_child(plan: Callable[[PushingProblem], dict], problem: PushingProblem) -> tuple[str, object] | None:
-    """Run ``plan(problem)`` in a child interpreter; None if it died."""
+def run_in_child(plan: Callable, problem: object) -> tuple[str, object] | None:
+    """Run ``plan(problem)`` (a picklable module-level function and its argument) in a child
+    interpreter: ``("plan", its value)``, ``("error", the ContactPlanError it raised)`` or
+    ``("bug", the trace of another exception)``; None if the child died."""
     call = pickle.dumps((plan, problem))  # unpickled by the child once it has the caller's sys.path
     payload = pickle.dumps({"path": list(sys.path), "logging": _logging_setup(), "call": call})
     child = subprocess.run(
@@ -85,7 +87,7 @@ def plan_in_child(problem: PushingProblem, plan: Callable[[PushingProblem], dict
     if problem.config.solver.name == "clarabel":
         attempts.append(replace(problem, config=with_iterative_refinement(problem.config)))
     for attempt in attempts:
-        outcome = _run_child(plan, attempt)
+        outcome = run_in_child(plan, attempt)
         if outcome is None:
             continue
         kind, value = outcome

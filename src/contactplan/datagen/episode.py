@@ -1,0 +1,218 @@
+"""One demonstration: plan a task with the GCS planner, execute it in closed loop, record it.
+
+:func:`execute` does it in the calling process; :func:`run_episode` does it in a fresh
+child interpreter (:func:`contactplan.isolation.run_in_child`), so that a conic solver or
+Drake aborting its process costs that episode a retry, never the run. The retry runs
+Clarabel with its iterative refinement on, as :func:`~contactplan.isolation.plan_in_child`
+does. The planner then runs inside the episode's child itself (one interpreter per
+attempt); planning again from the measured pose (``replans``) uses the closed loop's
+replanner, in a child of its own.
+
+An episode succeeds when the slider ends within ``success_position_m`` and
+``success_angle_rad`` of the goal; failed executions are recorded only when the dataset
+keeps failures (rendering is most of an episode's recording time).
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import resource
+import time
+from dataclasses import dataclass, field, fields, replace
+
+from contactplan.datagen.record import EpisodeData
+from contactplan.datagen.spec import DatasetSpec
+from contactplan.datagen.tasks import EpisodeTask
+from contactplan.errors import ContactPlanError, InputError
+
+log = logging.getLogger(__name__)
+
+
+class EpisodeStatus(str, enum.Enum):
+    """How an episode ended."""
+
+    SUCCESS = "success"
+    OFF_GOAL = "off_goal"
+    """Executed, but the slider ended outside the success tolerance."""
+    PLANNING_FAILED = "planning_failed"
+    """No plan: infeasible, or the solver failed."""
+    SIMULATION_FAILED = "simulation_failed"
+    """The simulation raised an error."""
+    CRASHED = "crashed"
+    """The episode's process died on every attempt."""
+    INTERNAL_ERROR = "internal_error"
+    """A bug: an unexpected exception (its trace in the message)."""
+
+
+@dataclass(frozen=True)
+class EpisodeOptions:
+    """What an episode needs of its dataset's spec (see :class:`DatasetSpec`)."""
+
+    robot: str = "finger"
+    fps: int = 10
+    image_size: int = 96
+    keypoints: int = 9
+    keep_failures: bool = False
+    success_position_m: float = 0.01
+    success_angle_rad: float = 0.0872664626
+    replans: int = 0
+    planner_threads: int = 1
+    log_level: int = logging.WARNING
+
+    @classmethod
+    def from_spec(cls, spec: DatasetSpec, log_level: int = logging.WARNING) -> "EpisodeOptions":
+        names = {f.name for f in fields(cls)} - {"log_level"}
+        return cls(log_level=log_level, **{name: getattr(spec, name) for name in names})
+
+
+@dataclass(frozen=True)
+class EpisodeResult:
+    """An episode's outcome.
+
+    Attributes:
+        task: the episode's draw.
+        status: how it ended.
+        message: why it failed ("" on success).
+        plan_cost, lower_bound: the first plan's cost and certified lower bound (None
+            without a plan).
+        final_position_error_m, final_angle_error_rad: the slider's final error against
+            the goal (None without an execution).
+        replans: plans made again from the measured pose.
+        attempts: processes started for it.
+        times: wall times (s) of ``plan``, ``simulate``, ``record``, and ``cpu``: the CPU
+            time (s) of the episode's process from its start (interpreter and imports
+            included) and of the replanner's processes; not part of the dataset.
+        data: the recorded frames (None if not recorded).
+    """
+
+    task: EpisodeTask
+    status: EpisodeStatus
+    message: str = ""
+    plan_cost: float | None = None
+    lower_bound: float | None = None
+    final_position_error_m: float | None = None
+    final_angle_error_rad: float | None = None
+    replans: int = 0
+    attempts: int = 1
+    times: dict = field(default_factory=dict)
+    data: EpisodeData | None = None
+
+    @property
+    def success(self) -> bool:
+        return self.status is EpisodeStatus.SUCCESS
+
+
+def check_robot(robot: str) -> None:
+    """Raise :class:`InputError` if the simulation cannot drive ``robot``."""
+    from contactplan.sim import SimConfig
+
+    if robot != "finger" and "robot" not in {f.name for f in fields(SimConfig)}:
+        raise InputError(f"--robot {robot}: this simulation drives only the finger robot (SimConfig has no robot option); use --robot finger.")
+
+
+def _sim_config(task: EpisodeTask, options: EpisodeOptions):
+    from contactplan.sim import SimConfig
+
+    kwargs = {"start_offset": task.start_offset}
+    if options.robot != "finger":
+        kwargs["robot"] = options.robot
+    return SimConfig(**kwargs)
+
+
+def _cpu_s() -> float:
+    """CPU time (s) of this process since it started, and of its children that ended."""
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
+
+
+def _quiet(level: int) -> None:
+    logging.getLogger("contactplan").setLevel(level)
+    import pydrake.common  # noqa: F401  (configures the "drake" logger on import)
+
+    logging.getLogger("drake").setLevel(max(level, logging.ERROR))
+
+
+def execute(request: tuple[EpisodeTask, EpisodeOptions, int]) -> EpisodeResult:
+    """Plan, execute and record one episode in this process; ``request`` = (task, options,
+    attempt), attempt ≥ 1 turning Clarabel's iterative refinement on. Never raises for a
+    planning or simulation failure: it is the result's status."""
+    from contactplan.isolation import with_iterative_refinement
+    from contactplan.pushing.config import PushingConfig
+    from contactplan.pushing.planner import PushingPlanner
+    from contactplan.pushing.problem import PushingProblem
+
+    task, options, attempt = request
+    _quiet(options.log_level)
+    started, times = time.perf_counter(), {}
+    threads = options.planner_threads
+    config = PushingConfig(physics=task.physics(), relaxation_threads=threads, rounding_threads=threads)
+    if attempt > 0 and config.solver.name == "clarabel":
+        config = with_iterative_refinement(config)
+    slider = task.slider()
+    try:
+        problem = PushingProblem(slider, task.start, task.goal, task.pusher_start, None, config)
+        plan = PushingPlanner().plan(problem)
+    except ContactPlanError as exc:
+        return EpisodeResult(task, EpisodeStatus.PLANNING_FAILED, f"{type(exc).__name__}: {exc}", times={"cpu": _cpu_s()})
+    times["plan"] = time.perf_counter() - started
+    outcome = dict(plan_cost=float(plan.cost), lower_bound=float(plan.lower_bound))
+    try:
+        simulation = _simulate(plan.document, task, options, config)
+    except (ContactPlanError, RuntimeError) as exc:
+        times["cpu"] = _cpu_s()
+        return EpisodeResult(task, EpisodeStatus.SIMULATION_FAILED, f"{type(exc).__name__}: {exc}", times=times, **outcome)
+    times["simulate"] = time.perf_counter() - started - times["plan"]
+    position_error = float(simulation.metrics["final_position_error_m"])
+    angle_error = float(simulation.metrics["final_angle_error_rad"])
+    success = position_error <= options.success_position_m and angle_error <= options.success_angle_rad
+    status = EpisodeStatus.SUCCESS if success else EpisodeStatus.OFF_GOAL
+    message = "" if success else f"ended {1e3 * position_error:.1f} mm / {angle_error * 57.29578:.2f} deg from the goal"
+    data = None
+    if success or options.keep_failures:
+        data = _record(simulation, slider, task, plan.document, options)
+    times["record"] = time.perf_counter() - started - times["plan"] - times["simulate"]
+    times["cpu"] = _cpu_s()
+    return EpisodeResult(
+        task, status, message, final_position_error_m=position_error, final_angle_error_rad=angle_error,
+        replans=int(simulation.metrics.get("replans", 0)), times=times, data=data, **outcome,
+    )
+
+
+def _simulate(document: dict, task: EpisodeTask, options: EpisodeOptions, config):
+    from contactplan.sim import MPCConfig, simulate_closed_loop
+
+    replan = None
+    if options.replans:
+        from contactplan.sim.replan import replanner
+
+        replan = replanner(document, config)
+    return simulate_closed_loop(document, _sim_config(task, options), MPCConfig(max_replans=options.replans), replan)
+
+
+def _record(simulation, slider, task: EpisodeTask, document: dict, options: EpisodeOptions) -> EpisodeData:
+    from contactplan.datagen.record import record_episode
+    from contactplan.datagen.render import TopDownView
+
+    view = TopDownView(size_px=options.image_size)
+    radius = float(document["pusher_radius"])
+    return record_episode(simulation, slider, task.goal, radius, options.fps, options.keypoints, view)
+
+
+def run_episode(task: EpisodeTask, options: EpisodeOptions, retries: int = 1) -> EpisodeResult:
+    """:func:`execute` in a child interpreter, started again (at most ``retries`` times)
+    when it dies; a result with status ``CRASHED`` if it died every time."""
+    from contactplan.isolation import run_in_child
+
+    started = time.perf_counter()
+    for attempt in range(retries + 1):
+        outcome = run_in_child(execute, (task, options, attempt))
+        if outcome is None:
+            log.warning("episode %d: its process died (attempt %d of %d)", task.episode_id, attempt + 1, retries + 1)
+            continue
+        kind, value = outcome
+        if kind == "plan":
+            return replace(value, attempts=attempt + 1)
+        message = str(value) if kind == "error" else str(value).strip().splitlines()[-1]
+        return EpisodeResult(task, EpisodeStatus.INTERNAL_ERROR, message, attempts=attempt + 1, times={"wall": time.perf_counter() - started})
+    return EpisodeResult(task, EpisodeStatus.CRASHED, f"the episode's process died {retries + 1} time(s)", attempts=retries + 1, times={"wall": time.perf_counter() - started})
