@@ -11,12 +11,12 @@ import logging
 import re
 import sys
 
-from contactplan.cli import check, implicit, push, simulate
+from contactplan.cli import check, dataset, generate, implicit, push, simulate
 from contactplan.errors import ContactPlanError, InputError
 
 log = logging.getLogger("contactplan")
 
-COMMANDS = {"push": push, "check": check, "simulate": simulate, "implicit": implicit}
+COMMANDS = {"push": push, "check": check, "simulate": simulate, "implicit": implicit, "generate": generate, "dataset": dataset}
 """Subcommand name -> module with ``add_parser(subparsers)`` and ``run(args) -> exit code``."""
 
 _VALUE_OPTIONS = ("--start", "--goal", "--pusher-start", "--pusher-goal")

@@ -15,9 +15,10 @@ from __future__ import annotations
 
 import logging
 import socket
+from typing import Callable
 from concurrent.futures import FIRST_COMPLETED, Future, ThreadPoolExecutor, wait
 
-from contactplan.datagen.episode import EpisodeOptions, EpisodeResult, EpisodeStatus, run_episode
+from contactplan.datagen.episode import EpisodeOptions, EpisodeResult, EpisodeStatus, execute, run_episode
 from contactplan.datagen.tasks import EpisodeTask
 from contactplan.errors import InputError
 
@@ -29,8 +30,8 @@ class LocalEngine:
 
     name = "local"
 
-    def __init__(self, workers: int, options: EpisodeOptions, retries: int = 1) -> None:
-        self.options, self.retries = options, retries
+    def __init__(self, workers: int, options: EpisodeOptions, retries: int = 1, work: Callable = execute) -> None:
+        self.options, self.retries, self.work = options, retries, work
         self.pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="episode")
         self.pending: dict[Future, EpisodeTask] = {}
 
@@ -39,7 +40,7 @@ class LocalEngine:
         return len(self.pending)
 
     def submit(self, task: EpisodeTask) -> None:
-        self.pending[self.pool.submit(run_episode, task, self.options, self.retries)] = task
+        self.pending[self.pool.submit(run_episode, task, self.options, self.retries, self.work)] = task
 
     def wait(self) -> list[EpisodeResult]:
         """Block until at least one episode is done; their results."""
@@ -76,12 +77,14 @@ class RayEngine:
 
     name = "ray"
 
-    def __init__(self, workers: int, options: EpisodeOptions, retries: int = 1, address: str | None = None) -> None:
+    def __init__(
+        self, workers: int, options: EpisodeOptions, retries: int = 1, address: str | None = None, work: Callable = execute
+    ) -> None:
         try:
             import ray
         except ImportError:
             raise InputError("--engine ray needs Ray: pip install 'contactplan[ray]'.") from None
-        self.ray, self.options, self.retries = ray, options, retries
+        self.ray, self.options, self.retries, self.work = ray, options, retries, work
         self.started = not ray.is_initialized()
         if self.started:
             if address is not None:
@@ -99,7 +102,7 @@ class RayEngine:
         return len(self.pending)
 
     def submit(self, task: EpisodeTask) -> None:
-        self.pending[self.remote.remote(task, self.options, self.retries)] = task
+        self.pending[self.remote.remote(task, self.options, self.retries, self.work)] = task
 
     def wait(self) -> list[EpisodeResult]:
         """Block until at least one episode is done; their results (a task Ray could not
@@ -122,8 +125,9 @@ class RayEngine:
             self.ray.shutdown()
 
 
-def make_engine(name: str, workers: int, options: EpisodeOptions, retries: int, address: str | None):
-    """The engine ``name`` ("local" or "ray"); InputError if it cannot start."""
+def make_engine(name: str, workers: int, options: EpisodeOptions, retries: int, address: str | None, work: Callable = execute):
+    """The engine ``name`` ("local" or "ray") running ``work`` for each attempt (see
+    :func:`~contactplan.datagen.episode.run_episode`); InputError if it cannot start."""
     if name == "ray":
-        return RayEngine(workers, options, retries, address)
-    return LocalEngine(workers, options, retries)
+        return RayEngine(workers, options, retries, address, work)
+    return LocalEngine(workers, options, retries, work)

@@ -20,6 +20,7 @@ import logging
 import resource
 import time
 from dataclasses import dataclass, field, fields, replace
+from typing import Callable
 
 from contactplan.datagen.record import EpisodeData
 from contactplan.datagen.spec import DatasetSpec
@@ -199,14 +200,15 @@ def _record(simulation, slider, task: EpisodeTask, document: dict, options: Epis
     return record_episode(simulation, slider, task.goal, radius, options.fps, options.keypoints, view)
 
 
-def run_episode(task: EpisodeTask, options: EpisodeOptions, retries: int = 1) -> EpisodeResult:
-    """:func:`execute` in a child interpreter, started again (at most ``retries`` times)
-    when it dies; a result with status ``CRASHED`` if it died every time."""
+def run_episode(task: EpisodeTask, options: EpisodeOptions, retries: int = 1, work: Callable = execute) -> EpisodeResult:
+    """``work((task, options, attempt))`` (by default :func:`execute`; a picklable
+    module-level function) in a child interpreter, started again (at most ``retries``
+    times) when it dies; a result with status ``CRASHED`` if it died every time."""
     from contactplan.isolation import run_in_child
 
     started = time.perf_counter()
     for attempt in range(retries + 1):
-        outcome = run_in_child(execute, (task, options, attempt))
+        outcome = run_in_child(work, (task, options, attempt))
         if outcome is None:
             log.warning("episode %d: its process died (attempt %d of %d)", task.episode_id, attempt + 1, retries + 1)
             continue

@@ -10,9 +10,9 @@ engine, the number of workers or the number of sittings — a run killed at any 
 started again (the same command, or ``--resume``) makes the same dataset as one that was
 never interrupted, losing only the episodes that were running.
 
-New draws are submitted while the dataset's episodes, the finished draws waiting to be
-committed and those running, taken together, are fewer than the target, so that no work
-is wasted on draws the dataset will not need.
+A draw is started only while the dataset may still need it: while the episodes
+committed, the finished draws that will be kept and the running ones, all before it,
+are fewer than the target. No work goes to draws the dataset will not take.
 """
 
 from __future__ import annotations
@@ -23,9 +23,10 @@ import statistics
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Callable
 
 from contactplan.datagen.engines import make_engine
-from contactplan.datagen.episode import EpisodeOptions, EpisodeResult, EpisodeStatus, check_robot
+from contactplan.datagen.episode import EpisodeOptions, EpisodeResult, EpisodeStatus, check_robot, execute
 from contactplan.datagen.formats import create_store, episode_metadata, open_store
 from contactplan.datagen.manifest import FOLDER, DirectoryLock, Journal, Manifest, Staging, check_target, write_manifest
 from contactplan.datagen.spec import DatasetSpec, RunOptions
@@ -123,7 +124,8 @@ class _Run:
                 staging.drop(episode_id)
             else:
                 self.ready[episode_id] = result
-        self.next_id, self.new_episodes, self.cpu = self.cursor, 0, []
+        self.running: set[int] = set()
+        self.new_episodes, self.cpu = 0, []
 
     def keeps(self, result: EpisodeResult) -> bool:
         return result.data is not None and (result.success or self.spec.keep_failures)
@@ -145,12 +147,24 @@ class _Run:
         self.new_episodes += added
         return added
 
-    def wanted(self, in_flight: int) -> bool:
-        """Whether one more draw may be needed (see module docstring)."""
-        expected = self.store.num_episodes + in_flight + sum(self.keeps(r) for r in self.ready.values())
-        return expected < self.options.episodes and self.next_id < self.options.attempt_limit
+    def next_draw(self) -> int | None:
+        """The next draw to run, if the dataset may need it: the first draw from the cursor
+        on that is neither finished nor running, while the episodes committed, plus those
+        finished draws that will be kept, plus the running ones, are fewer than the target."""
+        expected = self.store.num_episodes
+        for episode_id in range(self.cursor, self.options.attempt_limit):
+            if expected >= self.options.episodes:
+                return None
+            if episode_id in self.ready:
+                expected += self.keeps(self.ready[episode_id])
+            elif episode_id in self.running:
+                expected += 1
+            else:
+                return episode_id
+        return None
 
     def receive(self, result: EpisodeResult) -> None:
+        self.running.discard(result.task.episode_id)
         self.ready[result.task.episode_id] = result
         self.cpu.append(result.times.get("cpu"))
         if result.task.episode_id != self.cursor:
@@ -168,19 +182,21 @@ def _drive(run: _Run, engine, bar) -> None:
         bar.set_postfix(draws=draws, failed=draws - ok, success=f"{ok / draws:.0%}" if draws else "-")
         if run.store.num_episodes >= run.options.episodes:
             return
-        while engine.in_flight < run.options.workers and run.wanted(engine.in_flight):
-            if run.next_id not in run.ready:
-                engine.submit(draw_task(run.spec, run.next_id))
-            run.next_id += 1
+        while engine.in_flight < run.options.workers and (episode_id := run.next_draw()) is not None:
+            engine.submit(draw_task(run.spec, episode_id))
+            run.running.add(episode_id)
         if engine.in_flight == 0:
             return
         for result in engine.wait():
             run.receive(result)
 
 
-def generate(spec: DatasetSpec, options: RunOptions, out: Path, log_level: int = logging.WARNING) -> GenerationReport:
+def generate(
+    spec: DatasetSpec, options: RunOptions, out: Path, log_level: int = logging.WARNING, work: Callable = execute
+) -> GenerationReport:
     """Make the dataset ``spec`` in ``out`` until it holds ``options.episodes`` episodes
-    (see module docstring).
+    (see module docstring); ``log_level`` is the episodes' processes' log level, ``work``
+    what each episode's process runs (:func:`~contactplan.datagen.episode.execute`).
 
     Raises:
         InputError: before anything is written — an unknown robot, an ``out`` that holds
@@ -193,7 +209,8 @@ def generate(spec: DatasetSpec, options: RunOptions, out: Path, log_level: int =
     check_robot(spec.robot)
     manifest = Manifest(spec.format, spec)
     continuing = check_target(out, manifest)
-    engine = make_engine(options.engine, options.workers, EpisodeOptions.from_spec(spec, log_level), options.retries, options.address)
+    episode_options = EpisodeOptions.from_spec(spec, log_level)
+    engine = make_engine(options.engine, options.workers, episode_options, options.retries, options.address, work)
     started = time.perf_counter()
     try:
         out.mkdir(parents=True, exist_ok=True)

@@ -171,8 +171,8 @@ class LeRobotStore:
     def open(cls, root: Path, layout: Layout, mode: str = "r+") -> "LeRobotStore":
         """Open the dataset; in ``"r+"`` mode remove what an interrupted append left."""
         store = cls(root, layout)
-        for row in store._episode_rows():
-            store._stats.add(_row_stats(row))
+        for row in store.episode_rows():
+            store._stats.add(row_stats(row))
         if mode != "r":
             store.recover()
         return store
@@ -185,11 +185,14 @@ class LeRobotStore:
     def num_steps(self) -> int:
         return int(self.info["total_frames"])
 
-    def _read(self, pattern: str, committed: bool = True):
+    def read_rows(self, folder: str, committed: bool = True):
+        """The rows of every parquet file under ``folder`` ("data" or "meta/episodes"),
+        sorted by path and concatenated as LeRobot does; only the committed episodes'
+        unless ``committed`` is False. None if there is no file."""
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        paths = sorted((self.root / pattern.split("/chunk-")[0]).glob("*/*.parquet"))
+        paths = sorted((self.root / folder).glob("*/*.parquet"))
         tables = [pq.read_table(p) for p in paths]
         if not tables:
             return None
@@ -200,15 +203,16 @@ class LeRobotStore:
             table = table.filter(pc.less(table["episode_index"], self.num_episodes))
         return table
 
-    def _episode_rows(self) -> list[dict]:
-        table = self._read(EPISODES_PATH)
+    def episode_rows(self) -> list[dict]:
+        """The committed episodes' rows of ``meta/episodes``, in order."""
+        table = self.read_rows("meta/episodes")
         return [] if table is None else table.to_pylist()
 
     def recover(self) -> list[str]:
         """Remove rows, files and statistics of episodes past the committed total."""
         count, cut = self.num_episodes, []
-        for pattern in (DATA_PATH, EPISODES_PATH):
-            for path in sorted((self.root / pattern.split("/chunk-")[0]).glob("*/*.parquet")):
+        for folder in ("data", "meta/episodes"):
+            for path in sorted((self.root / folder).glob("*/*.parquet")):
                 cut += self._trim(path, count)
         for path in sorted((self.root / "videos").glob("*/*/*.mp4")):
             chunk, index = int(path.parent.name.split("-")[1]), int(path.stem.split("-")[1])
@@ -287,12 +291,9 @@ class LeRobotStore:
     def metadata(self) -> list[dict]:
         """The committed episodes' :data:`EPISODE_FIELDS`, in order."""
         out = []
-        for row in self._episode_rows():
+        for row in self.episode_rows():
             out.append({name: np.asarray(row[f"contactplan/{name}"], dtype=dtype).reshape(shape) for name, (dtype, shape) in EPISODE_FIELDS.items()})
         return out
-
-    def episode_row(self, index: int) -> dict:
-        return self._episode_rows()[index]
 
     def video_path(self, index: int) -> Path:
         chunk, file = divmod(index, CHUNKS_SIZE)
@@ -310,22 +311,25 @@ class LeRobotStore:
 
     def episode(self, index: int) -> EpisodeData:
         """Episode ``index``'s frames (images decoded from its video)."""
-        columns = self.frames(index)
-        images, _ = decode_mp4(self.video_path(index))
-        t = len(columns["timestamp"])
-        return EpisodeData(
-            timestamp=columns["timestamp"].astype(np.float32),
-            state=np.hstack([columns["observation.state"], columns["observation.slider_pose"]]).astype(np.float32),
-            pusher_command=columns["observation.pusher_command"].astype(np.float32),
-            action=columns["action"].astype(np.float32),
-            keypoint=columns["observation.environment_state"].reshape(t, -1, 2).astype(np.float32),
-            goal=columns["observation.goal"].astype(np.float32),
-            contact=columns["observation.contact"].reshape(t, 1).astype(np.float32),
-            img=images,
-        )
+        return episode_data(self.frames(index), decode_mp4(self.video_path(index))[0])
 
 
-def _row_stats(row: dict) -> dict[str, dict[str, np.ndarray]]:
+def episode_data(columns: dict[str, np.ndarray], images: np.ndarray) -> EpisodeData:
+    """:class:`EpisodeData` of an episode's per-frame columns and decoded images."""
+    t = len(columns["timestamp"])
+    return EpisodeData(
+        timestamp=columns["timestamp"].astype(np.float32),
+        state=np.hstack([columns["observation.state"], columns["observation.slider_pose"]]).astype(np.float32),
+        pusher_command=columns["observation.pusher_command"].astype(np.float32),
+        action=columns["action"].astype(np.float32),
+        keypoint=columns["observation.environment_state"].reshape(t, -1, 2).astype(np.float32),
+        goal=columns["observation.goal"].astype(np.float32),
+        contact=columns["observation.contact"].reshape(t, 1).astype(np.float32),
+        img=images,
+    )
+
+
+def row_stats(row: dict) -> dict[str, dict[str, np.ndarray]]:
     """An episode row's ``stats/<feature>/<stat>`` columns as arrays."""
     stats: dict[str, dict[str, np.ndarray]] = {}
     for key, value in row.items():

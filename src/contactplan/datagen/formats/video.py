@@ -27,8 +27,8 @@ def encode_mp4(frames: np.ndarray, fps: int) -> bytes:
     buffer = io.BytesIO()
     with av.open(buffer, mode="w", format="mp4") as container:
         stream = container.add_stream(CODEC, rate=fps, options={"crf": str(CRF), "g": str(GOP), "threads": "1", "bf": "0"})
-        stream.width, stream.height = int(frames.shape[2]), int(frames.shape[1])
-        stream.pix_fmt = PIX_FMT
+        stream.codec_context.width, stream.codec_context.height = int(frames.shape[2]), int(frames.shape[1])
+        stream.codec_context.pix_fmt = PIX_FMT
         stream.codec_context.time_base = Fraction(1, fps)
         for k, image in enumerate(frames):
             frame = av.VideoFrame.from_ndarray(np.ascontiguousarray(image), format="rgb24")
@@ -63,10 +63,10 @@ def video_info(path: Path | str) -> dict:
     with av.open(str(path)) as container:
         stream = container.streams.video[0]
         return {
-            "video.height": int(stream.height),
-            "video.width": int(stream.width),
+            "video.height": int(stream.codec_context.height),
+            "video.width": int(stream.codec_context.width),
             "video.codec": stream.codec_context.codec.canonical_name,
-            "video.pix_fmt": stream.pix_fmt,
+            "video.pix_fmt": stream.codec_context.pix_fmt,
             "video.is_depth_map": False,
             "video.fps": int(round(float(stream.average_rate.numerator) / stream.average_rate.denominator)),
             "video.channels": 3,
