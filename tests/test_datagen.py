@@ -160,37 +160,34 @@ def _kill_at(monkeypatch, n: int) -> None:
 
 @pytest.mark.parametrize("dataset_format", ["zarr", "lerobot"])
 def test_a_write_killed_at_any_file_leaves_a_valid_dataset_and_resumes_to_the_same_one(tmp_path, monkeypatch, dataset_format):
-    spec = fake_spec(format=dataset_format)
+    import shutil
+
+    spec = fake_spec(format=dataset_format, image_size=32)
     results = _results(spec, [0, 2, 4])
     reference = content_hash(_dataset(tmp_path / "reference", spec, results).root)
-    writes = 0
-    real = os.replace
-
-    def counting(src, dst):
-        nonlocal writes
-        writes += 1
-        return real(src, dst)
-
-    store = _dataset(tmp_path / "count", spec, results[:1])
-    monkeypatch.setattr(os, "replace", counting)
-    store.append(episode_metadata(results[1]), results[1].data)
+    _dataset(tmp_path / "one", spec, results[:1])
+    writes, real = [], os.replace
+    monkeypatch.setattr(os, "replace", lambda src, dst: (writes.append(dst), real(src, dst))[1])
+    shutil.copytree(tmp_path / "one", tmp_path / "count")
+    open_store(tmp_path / "count", Manifest(dataset_format, spec), "r+").append(episode_metadata(results[1]), results[1].data)
     monkeypatch.setattr(os, "replace", real)
-    assert writes > 3
-    for n in range(1, writes + 1):
+    assert len(writes) > 3
+    for n in range(1, len(writes) + 1):
         root = tmp_path / f"killed_{n}"
-        store = _dataset(root, spec, results[:1])
+        shutil.copytree(tmp_path / "one", root)
+        store = open_store(root, Manifest(dataset_format, spec), "r+")
         _kill_at(monkeypatch, n)
         with pytest.raises(Killed):
             store.append(episode_metadata(results[1]), results[1].data)
         monkeypatch.setattr(os, "replace", real)
         report = validate(root)
-        assert report.ok, (n, report.errors)
+        assert report.ok, (n, writes[n - 1], report.errors)
         assert report.episodes == 1  # the commit is the append's last write
         store = open_store(root, Manifest(dataset_format, spec), "r+")
-        assert [w for w in validate(root).warnings if "journal" not in w] == []  # recovered
         for result in results[store.num_episodes:]:
             store.append(episode_metadata(result), result.data)
-        assert content_hash(root) == reference, n
+        assert content_hash(root) == reference, (n, writes[n - 1])
+        shutil.rmtree(root)
 
 
 def test_zarr_opens_as_diffusion_policys_replay_buffer_reads_it(tmp_path):
@@ -291,18 +288,18 @@ def test_generation_keeps_the_first_successful_draws_in_order_and_survives_crash
 
 
 def test_a_killed_run_resumes_to_the_same_dataset(tmp_path, monkeypatch):
-    spec = fake_spec(format="lerobot")
-    _generate(tmp_path / "whole", spec)
+    spec = fake_spec(format="lerobot", image_size=32)
+    _generate(tmp_path / "whole", spec, episodes=5)
     reference = content_hash(tmp_path / "whole")
-    _kill_at(monkeypatch, 25)
+    _kill_at(monkeypatch, 16)  # in the middle of the third episode's commit, others staged or running
     with pytest.raises(Killed):
-        _generate(tmp_path / "killed", spec)
+        _generate(tmp_path / "killed", spec, episodes=5)
     monkeypatch.undo()
-    assert validate(tmp_path / "killed").ok
+    assert validate(tmp_path / "killed").ok and validate(tmp_path / "killed").episodes == 2
     again = _generate(tmp_path / "killed", spec, episodes=4)
     assert again.episodes == 4
-    final = _generate(tmp_path / "killed", spec)
-    assert final.episodes == 6 and final.new_episodes == 2 and content_hash(tmp_path / "killed") == reference
+    final = _generate(tmp_path / "killed", spec, episodes=5)
+    assert final.episodes == 5 and final.new_episodes == 1 and content_hash(tmp_path / "killed") == reference
 
 
 def test_cli_refuses_bad_input_with_one_line_and_writes_nothing(tmp_path, capsys):

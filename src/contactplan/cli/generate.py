@@ -13,7 +13,7 @@ log = logging.getLogger("contactplan")
 
 SPEC_OPTIONS = {
     "format": "format", "seed": "seed", "sliders": "sliders", "robot": "robot", "image_size": "image_size",
-    "fps": "fps", "keep_failures": "keep_failures", "replan": "replans",
+    "fps": "fps", "keep_failures": "keep_failures", "replan": "replans", "planner": "planner",
 }
 """CLI option → DatasetSpec field."""
 
@@ -39,6 +39,11 @@ def add_parser(sub) -> None:
     p.add_argument("--randomize", type=Path, default=None, metavar="SPEC.json", help="start ranges and physics randomization")
     p.add_argument("--keep-failures", action="store_true", default=None, help="keep executions that end off the goal, flagged")
     p.add_argument("--replan", type=int, default=None, metavar="N", help="plan again from the measured pose up to N times when a plan ends off the goal (default 0)")
+    p.add_argument(
+        "--planner", choices=["default", "fast"], default=None,
+        help="planner preset: default, or fast (no localizing, refinement or improvement rounds: about half the "
+        "planning time, plans a few %% dearer, looser bounds)",
+    )
     p.add_argument("--max-attempts", type=int, default=None, metavar="M", help="draws tried at most (default 5 x episodes + 10)")
     p.add_argument("--resume", action="store_true", help="continue the dataset in --out with the settings it was made with")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

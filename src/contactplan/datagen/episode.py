@@ -59,6 +59,7 @@ class EpisodeOptions:
     success_angle_rad: float = 0.0872664626
     replans: int = 0
     planner_threads: int = 1
+    planner: str = "default"
     log_level: int = logging.WARNING
 
     @classmethod
@@ -146,8 +147,10 @@ def execute(request: tuple[EpisodeTask, EpisodeOptions, int]) -> EpisodeResult:
     task, options, attempt = request
     _quiet(options.log_level)
     started, times = time.perf_counter(), {}
+    from contactplan.datagen.spec import PLANNERS
+
     threads = options.planner_threads
-    config = PushingConfig(physics=task.physics(), relaxation_threads=threads, rounding_threads=threads)
+    config = PushingConfig(physics=task.physics(), relaxation_threads=threads, rounding_threads=threads, **PLANNERS[options.planner])
     if attempt > 0 and config.solver.name == "clarabel":
         config = with_iterative_refinement(config)
     slider = task.slider()

@@ -36,6 +36,14 @@ import numpy as np
 from contactplan.errors import InputError
 
 FORMATS = ("zarr", "lerobot")
+PLANNERS = {
+    "default": {},
+    "fast": {"localize": (), "refine_gap": None, "improvement_rounds": 0},
+}
+"""Planner presets: PushingConfig fields set over its defaults. ``fast`` skips what only
+tightens the certificate or polishes a plan with a weak one (localizing matrices, the
+refinement, improvement rounds): on four public box instances, planning CPU time
+4.5 / 19.5 / 10.4 / 12.6 s → 4.5 / 8.1 / 5.2 / 4.6 s, costs +0 / 0 / 4.6 / 8.8 %."""
 ROBOTS = ("finger", "iiwa")
 ENGINES = ("local", "ray")
 RANGE_KEYS = ("friction_table", "friction_pusher", "mass_kg", "scale")
@@ -166,6 +174,7 @@ class DatasetSpec:
         replans: times the closed loop may plan again from the measured pose when a
             plan ends off the goal (``contactplan simulate --replan``).
         planner_threads: threads one episode's planner uses (relaxation, rounding).
+        planner: a preset of :data:`PLANNERS`.
         randomization: how tasks are drawn.
     """
 
@@ -181,6 +190,7 @@ class DatasetSpec:
     success_angle_rad: float = math.radians(5.0)
     replans: int = 0
     planner_threads: int = 1
+    planner: str = "default"
     randomization: Randomization = field(default_factory=Randomization)
 
     def __post_init__(self) -> None:
@@ -194,6 +204,8 @@ class DatasetSpec:
                 raise InputError(f"unknown slider {name!r}; choose among {', '.join(STANDARD_SLIDERS)}.")
         if self.robot not in ROBOTS:
             raise InputError(f"unknown robot {self.robot!r}; choose one of {', '.join(ROBOTS)}.")
+        if self.planner not in PLANNERS:
+            raise InputError(f"unknown planner preset {self.planner!r}; choose one of {', '.join(PLANNERS)}.")
         if self.format not in FORMATS:
             raise InputError(f"unknown dataset format {self.format!r}; choose one of {', '.join(FORMATS)}.")
         for name, low, high in (("seed", 0, 2**63 - 1), ("image_size", 16, 1024), ("fps", 1, 40), ("keypoints", 3, 64), ("replans", 0, 10), ("planner_threads", 1, 64)):
