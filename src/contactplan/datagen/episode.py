@@ -82,9 +82,10 @@ class EpisodeResult:
             the goal (None without an execution).
         replans: plans made again from the measured pose.
         attempts: processes started for it.
-        times: wall times (s) of ``plan``, ``simulate``, ``record``, and ``cpu``: the CPU
-            time (s) of the episode's process from its start (interpreter and imports
-            included) and of the replanner's processes; not part of the dataset.
+        times: wall times (s) of ``plan``, ``simulate``, ``record``; ``cpu``, the CPU time
+            (s) of the episode's process from its start (interpreter and imports included)
+            and of the replanner's processes; ``peak_rss_mb``, their peak memory. Not part
+            of the dataset.
         data: the recorded frames (None if not recorded).
     """
 
@@ -120,6 +121,11 @@ def _sim_config(task: EpisodeTask, options: EpisodeOptions):
     if options.robot != "finger":
         kwargs["robot"] = options.robot
     return SimConfig(**kwargs)
+
+
+def _peak_rss_mb() -> float:
+    """Peak resident memory (MB) of this process and of its children that ended."""
+    return max(resource.getrusage(who).ru_maxrss for who in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN)) / 1024.0
 
 
 def _cpu_s() -> float:
@@ -176,7 +182,7 @@ def execute(request: tuple[EpisodeTask, EpisodeOptions, int]) -> EpisodeResult:
     if success or options.keep_failures:
         data = _record(simulation, slider, task, plan.document, options)
     times["record"] = time.perf_counter() - started - times["plan"] - times["simulate"]
-    times["cpu"] = _cpu_s()
+    times["cpu"], times["peak_rss_mb"] = _cpu_s(), _peak_rss_mb()
     return EpisodeResult(
         task, status, message, final_position_error_m=position_error, final_angle_error_rad=angle_error,
         replans=int(simulation.metrics.get("replans", 0)), times=times, data=data, **outcome,
