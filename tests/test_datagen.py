@@ -127,7 +127,7 @@ def test_render_draws_table_goal_slider_and_pusher_where_they_are():
 def _results(spec, ids):
     from contactplan.datagen.episode import EpisodeOptions
 
-    options = EpisodeOptions.from_spec(spec)
+    options = EpisodeOptions(spec)
     return [fake_execute((draw_task(spec, k), options, 1)) for k in ids]
 
 

@@ -44,9 +44,10 @@ def fake_execute(request) -> EpisodeResult:
     if not success:
         simulation.slider[-1, 0] += 0.05
     data = None
-    if success or options.keep_failures:
-        view = TopDownView(size_px=options.image_size)
-        data = record_episode(simulation, task.slider(), task.goal, 0.015, options.fps, options.keypoints, view)
+    spec = options.spec
+    if success or spec.keep_failures:
+        view = TopDownView(size_px=spec.image_size)
+        data = record_episode(simulation, task.slider(), task.goal, 0.015, spec.fps, spec.keypoints, view)
     error = float(np.linalg.norm(simulation.slider[-1, :2] - np.asarray(task.goal)[:2]))
     return EpisodeResult(
         task, EpisodeStatus.SUCCESS if success else EpisodeStatus.OFF_GOAL, "" if success else "ended off the goal",

@@ -48,24 +48,10 @@ class EpisodeStatus(str, enum.Enum):
 
 @dataclass(frozen=True)
 class EpisodeOptions:
-    """What an episode needs of its dataset's spec (see :class:`DatasetSpec`)."""
+    """What an episode's process needs: its dataset's spec and the log level to run at."""
 
-    robot: str = "finger"
-    fps: int = 10
-    image_size: int = 96
-    keypoints: int = 9
-    keep_failures: bool = False
-    success_position_m: float = 0.01
-    success_angle_rad: float = 0.0872664626
-    replans: int = 0
-    planner_threads: int = 1
-    planner: str = "default"
+    spec: DatasetSpec
     log_level: int = logging.WARNING
-
-    @classmethod
-    def from_spec(cls, spec: DatasetSpec, log_level: int = logging.WARNING) -> "EpisodeOptions":
-        names = {f.name for f in fields(cls)} - {"log_level"}
-        return cls(log_level=log_level, **{name: getattr(spec, name) for name in names})
 
 
 @dataclass(frozen=True)
@@ -118,8 +104,8 @@ def _sim_config(task: EpisodeTask, options: EpisodeOptions):
     from contactplan.sim import SimConfig
 
     kwargs = {"start_offset": task.start_offset}
-    if options.robot != "finger":
-        kwargs["robot"] = options.robot
+    if options.spec.robot != "finger":
+        kwargs["robot"] = options.spec.robot
     return SimConfig(**kwargs)
 
 
@@ -151,12 +137,13 @@ def execute(request: tuple[EpisodeTask, EpisodeOptions, int]) -> EpisodeResult:
     from contactplan.pushing.problem import PushingProblem
 
     task, options, attempt = request
+    spec = options.spec
     _quiet(options.log_level)
     started, times = time.perf_counter(), {}
     from contactplan.datagen.spec import PLANNERS
 
-    threads = options.planner_threads
-    config = PushingConfig(physics=task.physics(), relaxation_threads=threads, rounding_threads=threads, **PLANNERS[options.planner])
+    threads = spec.planner_threads
+    config = PushingConfig(physics=task.physics(), relaxation_threads=threads, rounding_threads=threads, **PLANNERS[spec.planner])
     if attempt > 0 and config.solver.name == "clarabel":
         config = with_iterative_refinement(config)
     slider = task.slider()
@@ -175,12 +162,12 @@ def execute(request: tuple[EpisodeTask, EpisodeOptions, int]) -> EpisodeResult:
     times["simulate"] = time.perf_counter() - started - times["plan"]
     position_error = float(simulation.metrics["final_position_error_m"])
     angle_error = float(simulation.metrics["final_angle_error_rad"])
-    success = position_error <= options.success_position_m and angle_error <= options.success_angle_rad
+    success = position_error <= spec.success_position_m and angle_error <= spec.success_angle_rad
     status = EpisodeStatus.SUCCESS if success else EpisodeStatus.OFF_GOAL
     message = "" if success else f"ended {1e3 * position_error:.1f} mm / {angle_error * 57.29578:.2f} deg from the goal"
     data = None
-    if success or options.keep_failures:
-        data = _record(simulation, slider, task, plan.document, options)
+    if success or spec.keep_failures:
+        data = _record(simulation, slider, task, plan.document, spec)
     times["record"] = time.perf_counter() - started - times["plan"] - times["simulate"]
     times["cpu"], times["peak_rss_mb"] = _cpu_s(), _peak_rss_mb()
     return EpisodeResult(
@@ -192,21 +179,22 @@ def execute(request: tuple[EpisodeTask, EpisodeOptions, int]) -> EpisodeResult:
 def _simulate(document: dict, task: EpisodeTask, options: EpisodeOptions, config):
     from contactplan.sim import MPCConfig, simulate_closed_loop
 
+    replans = options.spec.replans
     replan = None
-    if options.replans:
+    if replans:
         from contactplan.sim.replan import replanner
 
         replan = replanner(document, config)
-    return simulate_closed_loop(document, _sim_config(task, options), MPCConfig(max_replans=options.replans), replan)
+    return simulate_closed_loop(document, _sim_config(task, options), MPCConfig(max_replans=replans), replan)
 
 
-def _record(simulation, slider, task: EpisodeTask, document: dict, options: EpisodeOptions) -> EpisodeData:
+def _record(simulation, slider, task: EpisodeTask, document: dict, spec: DatasetSpec) -> EpisodeData:
     from contactplan.datagen.record import record_episode
     from contactplan.datagen.render import TopDownView
 
-    view = TopDownView(size_px=options.image_size)
+    view = TopDownView(size_px=spec.image_size)
     radius = float(document["pusher_radius"])
-    return record_episode(simulation, slider, task.goal, radius, options.fps, options.keypoints, view)
+    return record_episode(simulation, slider, task.goal, radius, spec.fps, spec.keypoints, view)
 
 
 def run_episode(task: EpisodeTask, options: EpisodeOptions, retries: int = 1, work: Callable = execute) -> EpisodeResult:

@@ -209,7 +209,7 @@ def generate(
     check_robot(spec.robot)
     manifest = Manifest(spec.format, spec)
     continuing = check_target(out, manifest)
-    episode_options = EpisodeOptions.from_spec(spec, log_level)
+    episode_options = EpisodeOptions(spec, log_level)
     engine = make_engine(options.engine, options.workers, episode_options, options.retries, options.address, work)
     started = time.perf_counter()
     try:
