@@ -264,6 +264,14 @@ def test_merge_concatenates_shards_and_refuses_mismatches(tmp_path):
     with pytest.raises(InputError, match="other settings"):
         merge(tmp_path / "m3", [tmp_path / "a", tmp_path / "c"])
     assert not (tmp_path / "m2").exists() and not (tmp_path / "m3").exists()
+    z1, z2 = fake_spec(seed=1), fake_spec(seed=2)
+    first, second = _results(z1, [0, 1]), _results(z2, [2])
+    _dataset(tmp_path / "z1", z1, first)
+    _dataset(tmp_path / "z2", z2, second)
+    assert merge(tmp_path / "zm", [tmp_path / "z1", tmp_path / "z2"])["steps"] == sum(r.data.length for r in first + second)
+    assert validate(tmp_path / "zm").ok
+    zm = open_store(tmp_path / "zm", read_manifest(tmp_path / "zm"), "r")
+    assert np.array_equal(zm.episode(2).img, second[0].data.img) and np.array_equal(zm.episode(0).state, first[0].data.state)
 
 
 # --- the generator on synthetic episodes ----------------------------------------------------
@@ -315,6 +323,13 @@ def test_cli_refuses_bad_input_with_one_line_and_writes_nothing(tmp_path, capsys
     assert main(["generate", "--episodes", "3", "--out", str(other), "--sliders", "tee"]) == 2
     assert "holds another dataset" in capsys.readouterr().err
     assert sorted(str(p) for p in other.rglob("*")) == before
+    assert main(["generate", "--episodes", "3", "--out", str(other), "--resume", "--sliders", "tee"]) == 2
+    assert "--resume: sliders differ" in capsys.readouterr().err
+    from contactplan.cli import build_parser
+    from contactplan.cli.generate import _spec
+
+    resumed = _spec(build_parser().parse_args(["generate", "--episodes", "9", "--out", str(other), "--resume", "--sliders", "box,tee"]))
+    assert resumed == fake_spec()  # the stored settings, the randomize file included
     (tmp_path / "junk").mkdir()
     (tmp_path / "junk/notes.txt").write_text("mine")
     assert main(["generate", "--episodes", "3", "--out", str(tmp_path / "junk")]) == 2

@@ -83,9 +83,10 @@ def merge(out: Path, sources: list[Path]) -> dict:
         target = create_store(work, manifest)
         for path, source_manifest in zip(sources, manifests):
             _copy_episodes(target, open_store(path, source_manifest, "r"), manifest.dataset_format)
+        episodes, steps = target.num_episodes, target.num_steps
         if out.exists():
             out.rmdir()
         os.replace(work, out)
     finally:
         shutil.rmtree(work, ignore_errors=True)
-    return {"dataset": str(out), "format": manifest.dataset_format, "episodes": target.num_episodes, "steps": target.num_steps, "sources": [str(p) for p in sources]}
+    return {"dataset": str(out), "format": manifest.dataset_format, "episodes": episodes, "steps": steps, "sources": [str(p) for p in sources]}
