@@ -347,3 +347,20 @@ def test_cli_validates_previews_and_hashes(tmp_path, capsys):
     assert (tmp_path / "p.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["dataset", "hash", str(tmp_path / "ds")]) == 0
     assert json.loads(capsys.readouterr().out)["content_hash"] == content_hash(tmp_path / "ds")
+
+
+def test_image_statistics_are_numpys_order_statistics():
+    from contactplan.datagen.formats.lerobot_stats import QUANTILES, StatsAggregate, feature_stats
+
+    rng = np.random.default_rng(1)
+    images = rng.integers(0, 256, (7, 16, 16, 3)).astype(np.uint8)
+    images[:, :6] = 200
+    stats, flat = feature_stats(images, image=True), images.reshape(-1, 3) / 255.0
+    for key, q in QUANTILES.items():
+        assert np.allclose(stats[key].ravel(), np.quantile(flat, q, axis=0), atol=1e-12)
+    assert np.allclose(stats["mean"].ravel(), flat.mean(0)) and np.allclose(stats["std"].ravel(), flat.std(0))
+    both = StatsAggregate()
+    both.add(feature_stats(images[:3], image=True))
+    both.add(feature_stats(images[3:], image=True))
+    total = both.result()
+    assert total["count"][0] == 7 and np.allclose(total["mean"].ravel(), flat.mean(0)) and np.allclose(total["std"].ravel(), flat.std(0))

@@ -16,15 +16,37 @@ import numpy as np
 QUANTILES = {"q01": 0.01, "q10": 0.10, "q50": 0.50, "q90": 0.90, "q99": 0.99}
 
 
+def _image_stats(images: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-channel statistics of uint8 images on [0, 1] from their histograms: the same
+    order statistics (linearly interpolated quantiles, as ``numpy.quantile``) without sorting."""
+    flat = np.asarray(images, dtype=np.uint8).reshape(-1, 3)
+    n, levels = len(flat), np.arange(256, dtype=np.float64)
+    out: dict[str, list] = {key: [] for key in ("min", "max", "mean", "std", *QUANTILES)}
+    for channel in range(3):
+        counts = np.bincount(flat[:, channel], minlength=256).astype(np.float64)
+        cumulative = np.cumsum(counts)
+        mean = float(counts @ levels) / n
+        present = np.flatnonzero(counts)
+        out["min"].append(levels[present[0]])
+        out["max"].append(levels[present[-1]])
+        out["mean"].append(mean)
+        out["std"].append(np.sqrt(max(float(counts @ levels**2) / n - mean**2, 0.0)))
+        for key, q in QUANTILES.items():
+            h = (n - 1) * q
+            low, high = np.searchsorted(cumulative, [np.floor(h), np.ceil(h)], side="right")
+            out[key].append(levels[low] + (h - np.floor(h)) * (levels[high] - levels[low]))
+    stats = {key: np.asarray(values).reshape(3, 1, 1) / 255.0 for key, values in out.items()}
+    stats["count"] = np.array([len(images)], dtype=np.int64)
+    return stats
+
+
 def feature_stats(values: np.ndarray, image: bool = False) -> dict[str, np.ndarray]:
     """Statistics of one feature over an episode's frames: ``values`` is (T, d), or
     (T, H, W, 3) uint8 for an image."""
     if image:
-        flat = values.reshape(-1, 3).astype(np.float64) / 255.0
-        shape = (3, 1, 1)
-    else:
-        flat = np.asarray(values, dtype=np.float64).reshape(len(values), -1)
-        shape = flat.shape[1:]
+        return _image_stats(values)
+    flat = np.asarray(values, dtype=np.float64).reshape(len(values), -1)
+    shape = flat.shape[1:]
     stats = {
         "min": flat.min(axis=0),
         "max": flat.max(axis=0),
