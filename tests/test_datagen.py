@@ -360,7 +360,7 @@ def test_image_statistics_are_numpys_order_statistics():
         assert np.allclose(stats[key].ravel(), np.quantile(flat, q, axis=0), atol=1e-12)
     assert np.allclose(stats["mean"].ravel(), flat.mean(0)) and np.allclose(stats["std"].ravel(), flat.std(0))
     both = StatsAggregate()
-    both.add(feature_stats(images[:3], image=True))
-    both.add(feature_stats(images[3:], image=True))
-    total = both.result()
+    both.add({"image": feature_stats(images[:3], image=True)})
+    both.add({"image": feature_stats(images[3:], image=True)})
+    total = both.result()["image"]
     assert total["count"][0] == 7 and np.allclose(total["mean"].ravel(), flat.mean(0)) and np.allclose(total["std"].ravel(), flat.std(0))
