@@ -277,8 +277,8 @@ def test_merge_concatenates_shards_and_refuses_mismatches(tmp_path):
 # --- the generator on synthetic episodes ----------------------------------------------------
 
 
-def _generate(root, spec, episodes=6, **kwargs):
-    return generate(spec, RunOptions(episodes=episodes, workers=2, progress=False, **kwargs), root, work=fake_execute)
+def _generate(root, spec, episodes=6, workers=2, **kwargs):
+    return generate(spec, RunOptions(episodes=episodes, workers=workers, progress=False, **kwargs), root, work=fake_execute)
 
 
 def test_generation_keeps_the_first_successful_draws_in_order_and_survives_crashes(tmp_path):
@@ -308,6 +308,8 @@ def test_a_killed_run_resumes_to_the_same_dataset(tmp_path, monkeypatch):
     assert again.episodes == 4
     final = _generate(tmp_path / "killed", spec, episodes=5)
     assert final.episodes == 5 and final.new_episodes == 1 and content_hash(tmp_path / "killed") == reference
+    _generate(tmp_path / "one_worker", spec, episodes=5, workers=1)
+    assert content_hash(tmp_path / "one_worker") == reference
 
 
 def test_cli_refuses_bad_input_with_one_line_and_writes_nothing(tmp_path, capsys):
