@@ -38,11 +38,11 @@ def add_parser(sub) -> None:
     p.add_argument("--fps", type=int, default=None, help="recording rate in Hz (default 10, at most 40)")
     p.add_argument("--randomize", type=Path, default=None, metavar="SPEC.json", help="start ranges and physics randomization")
     p.add_argument("--keep-failures", action="store_true", default=None, help="keep executions that end off the goal, flagged")
-    p.add_argument("--replan", type=int, default=None, metavar="N", help="plan again from the measured pose up to N times when a plan ends off the goal (default 0)")
+    p.add_argument("--replan", type=int, default=None, metavar="N", help="plan again from the measured pose up to N times when a plan ends off the goal (default 2)")
     p.add_argument(
         "--planner", choices=["default", "fast"], default=None,
-        help="planner preset: default, or fast (no localizing, refinement or improvement rounds: about half the "
-        "planning time, plans a few %% dearer, looser bounds)",
+        help="planner preset: fast (default: no localizing, refinement or improvement rounds; about half the "
+        "planning time, plans a few %% dearer, looser bounds) or default (the planner's own defaults)",
     )
     p.add_argument("--max-attempts", type=int, default=None, metavar="M", help="draws tried at most (default 5 x episodes + 10)")
     p.add_argument("--resume", action="store_true", help="continue the dataset in --out with the settings it was made with")

@@ -172,9 +172,13 @@ class DatasetSpec:
             leaving them out of the dataset.
         success_position_m, success_angle_rad: the success tolerance on the final pose.
         replans: times the closed loop may plan again from the measured pose when a
-            plan ends off the goal (``contactplan simulate --replan``).
+            plan ends off the goal (``contactplan simulate --replan``). Default 2: on
+            public-protocol box draws it raised the success rate from 18 % (4 of 22) to
+            4 of 4 and cut the CPU time per successful episode from 90 s to 19 s
+            (benchmarks/RESULTS.md, demonstration datasets).
         planner_threads: threads one episode's planner uses (relaxation, rounding).
-        planner: a preset of :data:`PLANNERS`.
+        planner: a preset of :data:`PLANNERS` (default ``"fast"``: a dataset needs plans,
+            not tight certificates).
         randomization: how tasks are drawn.
     """
 
@@ -188,9 +192,9 @@ class DatasetSpec:
     keep_failures: bool = False
     success_position_m: float = 0.01
     success_angle_rad: float = math.radians(5.0)
-    replans: int = 0
+    replans: int = 2
     planner_threads: int = 1
-    planner: str = "default"
+    planner: str = "fast"
     randomization: Randomization = field(default_factory=Randomization)
 
     def __post_init__(self) -> None:
