@@ -170,7 +170,8 @@ def _nlp_solver(name: NlpSolverName):
     return solver if solver.available() and solver.enabled() else None
 
 
-def _solve_local(prog, guess: np.ndarray, name: NlpSolverName):
+def solve_local(prog, guess: np.ndarray, name: NlpSolverName):
+    """One local solve of ``prog`` from ``guess``: (result or ``None``, a status note)."""
     solver = _nlp_solver(name)
     if solver is None:
         return None, f"{name}: not available"
@@ -200,10 +201,10 @@ def solve_nlp(
     """
     exact = build(0.0)
     second: NlpSolverName = "ipopt" if first == "snopt" else "snopt"
-    attempts = [(first, lambda: _solve_local(exact.prog, guess, first))]
+    attempts = [(first, lambda: solve_local(exact.prog, guess, first))]
     if homotopy:
-        attempts.append((f"{first} (homotopy)", lambda: _homotopy(build, exact, guess, first)))
-    attempts.append((second, lambda: _solve_local(exact.prog, guess, second)))
+        attempts.append((f"{first} (homotopy)", lambda: solve_homotopy(build, exact, guess, first)))
+    attempts.append((second, lambda: solve_local(exact.prog, guess, second)))
     best, label_of_best, failures = None, "", []
     for label, attempt in attempts:
         result, note = attempt()
@@ -222,15 +223,17 @@ def solve_nlp(
     )
 
 
-def _homotopy(build, exact: Transcription, guess: np.ndarray, name: NlpSolverName):
-    """Solve f·g ≤ ε for decreasing ε, each warm-started at the last, then ε = 0."""
+def solve_homotopy(build, exact: Transcription, guess: np.ndarray, name: NlpSolverName):
+    """Solve f·g ≤ ε for ε in :data:`HOMOTOPY`, each warm-started at the last, then ε = 0.
+
+    Returns (result or ``None``, a note naming the stage that failed)."""
     start = guess
     for tolerance in HOMOTOPY:
-        result, note = _solve_local(build(tolerance).prog, start, name)
+        result, note = solve_local(build(tolerance).prog, start, name)
         if result is None or not result.is_success():
             return None, f"{note} at ε = {tolerance:g}"
         start = result.get_x_val()
-    result, note = _solve_local(exact.prog, start, name)
+    result, note = solve_local(exact.prog, start, name)
     return result, f"{note} after the homotopy"
 
 

@@ -29,7 +29,7 @@ from typing import Any, Literal, Mapping
 
 from contactplan.errors import InputError
 
-Motion = Literal["planar", "slide_x"]
+Motion = Literal["planar", "translate", "slide_x"]
 FaceName = Literal["left", "right", "bottom", "top"]
 
 FACE_NORMALS: dict[str, tuple[float, float]] = {
@@ -111,9 +111,15 @@ class Box:
         height: extent along the body y axis, m.
         mass: kg; its weight m·g acts at the centre.
         pose: initial (x, y, θ) of the centre in W, m and rad.
-        motion: ``"planar"`` (x, y, θ free) or ``"slide_x"`` (only x free: y and θ are
+        motion: ``"planar"`` (x, y, θ free), ``"translate"`` (x, y free, θ held at its
+            initial value, force and torque balance enforced: the planar problem restricted
+            to plans that do not turn the box) or ``"slide_x"`` (only x free: y and θ are
             held at their initial values, force balance is still enforced along x and y,
             the torque is taken by the guide).
+        heading_range: optional (θ_min, θ_max), rad: a constraint of the task, the box's
+            heading stays inside it at every knot (e.g. "push without tipping"). It
+            restricts the problem, so a lower bound certified with it holds for the plans
+            that respect it; ``None`` (default) leaves the heading free.
     """
 
     name: str
@@ -122,6 +128,7 @@ class Box:
     mass: float
     pose: tuple[float, float, float]
     motion: Motion = "planar"
+    heading_range: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         owner = f"Box {self.name!r}"
@@ -131,7 +138,13 @@ class Box:
         object.__setattr__(self, "height", _positive(owner, "height", self.height))
         object.__setattr__(self, "mass", _positive(owner, "mass", self.mass))
         object.__setattr__(self, "pose", _vector(owner, "pose", self.pose, 3))
-        _choice(owner, "motion", self.motion, ("planar", "slide_x"))
+        _choice(owner, "motion", self.motion, ("planar", "translate", "slide_x"))
+        if self.heading_range is not None:
+            lo, hi = _vector(owner, "heading_range", self.heading_range, 2)
+            if not lo <= self.pose[2] <= hi:
+                raise _fail(owner, "heading_range", self.heading_range,
+                            f"(θ_min, θ_max) with θ_min ≤ θ_start = {self.pose[2]:g} ≤ θ_max")
+            object.__setattr__(self, "heading_range", (lo, hi))
 
     def point(self, name_or_xy: str | tuple[float, float]) -> tuple[float, float]:
         """Body-frame coordinates r_B of a named boundary point or of explicit coordinates."""
@@ -438,12 +451,16 @@ class Task:
                 raise _fail(owner, f"body_targets[{body.name}].x", target.x, f"inside the workspace [{x_min}, {x_max}]")
             if target.y is not None and not 0.0 <= target.y <= y_max:
                 raise _fail(owner, f"body_targets[{body.name}].y", target.y, f"inside the workspace [0, {y_max}]")
-            if body.motion == "slide_x":
-                for name, start in (("y", y0), ("theta", theta0)):
+            if body.motion != "planar":
+                for name, start in ((("y", y0),) if body.motion == "slide_x" else ()) + (("theta", theta0),):
                     value = getattr(target, name)
                     if value is not None and not math.isclose(value, start, abs_tol=1e-12):
                         raise _fail(owner, f"body_targets[{body.name}].{name}", value,
-                                    f"its start value {start} (the body only slides along x)")
+                                    f"its start value {start} (the body's motion is {body.motion!r})")
+            if target.theta is not None and body.heading_range is not None and not (
+                    body.heading_range[0] <= target.theta <= body.heading_range[1]):
+                raise _fail(owner, f"body_targets[{body.name}].theta", target.theta,
+                            f"inside the box's heading_range {body.heading_range}")
             if target.theta is not None and target.y is not None:
                 lowest = min(target.y + math.sin(target.theta) * cx + math.cos(target.theta) * cy
                              for cx, cy in body.corners())

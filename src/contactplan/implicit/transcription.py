@@ -46,8 +46,14 @@ from contactplan.implicit.complementarity import (
     friction_pairs,
     normal_pairs,
 )
+from contactplan.implicit.bounds import heading_arcs
 from contactplan.implicit.system import FACE_NORMALS, CORNERS, FingerContact, TableContact, Task
 from contactplan.implicit.trajectory import ContactTrajectory, Trajectory
+
+
+def pose_xy(pose) -> tuple:
+    """(x, y) of a :class:`BodyKnot`."""
+    return (pose.x, pose.y)
 
 
 def _dot(a, b):
@@ -190,13 +196,35 @@ class Transcription:
                           fingers=fingers, contacts=tuple(contacts))
 
 
+@dataclass(frozen=True)
+class Tightening:
+    """Redundant facts written into the QCQP for its relaxation (none changes the feasible set).
+
+    Attributes:
+        heading_arcs: bound (c, s) of every box at every knot by its reachable heading arc
+            (:func:`~contactplan.implicit.bounds.heading_arcs`): the box of the arc as
+            variable bounds and the chord's half-plane as a linear row.
+        linear_link: write the finger's world/body link p_WF = p_WB + R p_BF as the linear
+            equality p_WF = p_WB + R̄ p_BF + e with R̄ the rotation of the arc's middle and
+            e = (R − R̄) p_BF a bounded variable (|e| ≤ 2 sin(w/2) ‖p_BF‖_max, w the arc's
+            half-width): the relaxation multiplies linear equalities by every variable, so
+            second moments of world and body positions are tied up to e.
+    """
+
+    heading_arcs: bool = True
+    linear_link: bool = True
+
+
 class _Builder:
     """Writes the QCQP of one task (one method per family of constraints)."""
 
-    def __init__(self, task: Task, pattern: Pattern | None, tolerance: float) -> None:
+    def __init__(self, task: Task, pattern: Pattern | None, tolerance: float,
+                 tightening: Tightening = Tightening()) -> None:
         from pydrake.solvers import MathematicalProgram
 
         self.task = task
+        self.tightening = tightening
+        self.arcs = {b.name: heading_arcs(task, b) for b in task.bodies}
         self.pattern = pattern
         self.tolerance = tolerance
         self.prog = MathematicalProgram()
@@ -241,11 +269,19 @@ class _Builder:
                 knot.bodies[body.name] = start
                 continue
             pose = BodyKnot(self.variable(knot, f"{body.name}.x[{k}]", x_min, x_max, True), start.y, start.c, start.s)
-            if body.motion == "planar":
+            if body.motion != "slide_x":
                 pose.y = self.variable(knot, f"{body.name}.y[{k}]", 0.0, y_max, True)
-                pose.c = self.variable(knot, f"{body.name}.c[{k}]", -1.0, 1.0, True)
-                pose.s = self.variable(knot, f"{body.name}.s[{k}]", -1.0, 1.0, True)
+            if body.motion == "planar":
+                arc = self.arcs[body.name][k]
+                use = self.tightening.heading_arcs and arc.restricts
+                c_range, s_range = (arc.cos_range(), arc.sin_range()) if use else ((-1.0, 1.0), (-1.0, 1.0))
+                pose.c = self.variable(knot, f"{body.name}.c[{k}]", *c_range, True)
+                pose.s = self.variable(knot, f"{body.name}.s[{k}]", *s_range, True)
                 add_equality(self.prog, pose.c * pose.c + pose.s * pose.s - 1.0, "so2")
+                if use:
+                    add_nonnegative(self.prog, math.cos(arc.middle) * pose.c + math.sin(arc.middle) * pose.s
+                                    - math.cos(arc.half_width), f"{body.name} heading arc at knot {k}")
+            if body.motion != "slide_x":
                 touching = {c.point if isinstance(c.point, str) else None
                             for c in self.task.contacts if isinstance(c, TableContact) and c.body == body.name}
                 for corner in CORNERS:
@@ -307,14 +343,17 @@ class _Builder:
         n_B = FACE_NORMALS[contact.face]
         t_B = (n_B[1], -n_B[0])
         d = body.face_offset(contact.face) / self.length
-        if k == 0 or body.motion == "slide_x":
+        if k == 0 or body.motion != "planar":
             dx, dy = p_WF[0] - pose.x, p_WF[1] - pose.y
             p_BF = np.array([pose.c * dx + pose.s * dy, -pose.s * dx + pose.c * dy], dtype=object)
         else:
-            p_BF = np.array([self.variable(knot, f"{contact.finger}.in_{body.name}.{axis}[{k}]", -span, span, True)
-                             for axis in "xy"], dtype=object)
-            for finger_axis, body_axis in zip(p_WF, pose.point(p_BF)):
-                add_equality(self.prog, finger_axis - body_axis, "rotation")
+            # p_BF = n_B (d + φ) + t_B τ with 0 ≤ φ ≤ span and |τ| ≤ half the face
+            half = body.face_half_length(contact.face) / self.length
+            ranges = [sorted((n_B[i] * d, n_B[i] * (d + span))) for i in range(2)]
+            ranges = [(lo - abs(t_B[i]) * half, hi + abs(t_B[i]) * half) for i, (lo, hi) in enumerate(ranges)]
+            p_BF = np.array([self.variable(knot, f"{contact.finger}.in_{body.name}.{axis}[{k}]", lo, hi, True)
+                             for axis, (lo, hi) in zip("xy", ranges)], dtype=object)
+            self.add_link(knot, k, contact, pose, p_WF, p_BF, math.hypot(d + span, half))
         knot.finger_in_body[contact.name] = p_BF
         phi = _dot(n_B, p_BF) - d
         tau = _dot(t_B, p_BF)
@@ -334,6 +373,23 @@ class _Builder:
             return -(d * lam_t + tau * lam_n)
 
         return phi, v_rel, to_world, arm_torque, p_WF
+
+    def add_link(self, knot: Knot, k: int, contact: FingerContact, pose: BodyKnot, p_WF, p_BF, reach: float) -> None:
+        """p_WF = p_WB + R p_BF, directly or through the bounded correction e (``linear_link``);
+        ``reach`` bounds ‖p_BF‖."""
+        arc = self.arcs[contact.body][k]
+        if not (self.tightening.linear_link and self.tightening.heading_arcs and arc.restricts):
+            for finger_axis, body_axis in zip(p_WF, pose.point(p_BF)):
+                add_equality(self.prog, finger_axis - body_axis, "rotation")
+            return
+        reference = BodyKnot(0.0, 0.0, math.cos(arc.middle), math.sin(arc.middle))
+        limit = 2.0 * math.sin(0.5 * min(arc.half_width, math.pi)) * reach
+        e = [self.variable(knot, f"{contact.finger}.link_{contact.body}.{axis}[{k}]", -limit, limit)
+             for axis in "xy"]
+        exact, approx = pose.rotate(p_BF), reference.rotate(p_BF)
+        for i in range(2):
+            add_equality(self.prog, p_WF[i] - pose_xy(pose)[i] - approx[i] - e[i], "link")
+            add_equality(self.prog, e[i] - (exact[i] - approx[i]), "rotation")
 
     def table_geometry(self, pose: BodyKnot, k: int, contact: TableContact):
         """φ, v_rel, force map, torque map and contact point of a body point on the table."""
@@ -362,7 +418,7 @@ class _Builder:
             fy = sum(c.force_W[1] for c in acting) - weight
             add_equality(self.prog, fx, "rotation")
             add_equality(self.prog, fy, "rotation")
-            if body.motion == "planar":
+            if body.motion != "slide_x":
                 add_equality(self.prog, sum(c.torque for c in acting), "torque")
 
     def add_steps(self, k: int) -> None:
@@ -372,8 +428,9 @@ class _Builder:
         for body in self.task.bodies:
             a, b = now.bodies[body.name], before.bodies[body.name]
             self.bound(a.x - b.x, step, f"{body.name} step x at knot {k}")
-            if body.motion == "planar":
+            if body.motion != "slide_x":
                 self.bound(a.y - b.y, step, f"{body.name} step y at knot {k}")
+            if body.motion == "planar":
                 self.bound(a.c - b.c, self.chord, f"{body.name} step cos at knot {k}")
                 self.bound(a.s - b.s, self.chord, f"{body.name} step sin at knot {k}")
                 add_constraint(self.prog, a.c * b.c + a.s * b.s, math.cos(self.task.max_rotation_step), np.inf,
@@ -427,7 +484,8 @@ class _Builder:
 
 
 def build_transcription(
-    task: Task, pattern: Pattern | None = None, complementarity_tolerance: float = 0.0
+    task: Task, pattern: Pattern | None = None, complementarity_tolerance: float = 0.0,
+    tightening: Tightening = Tightening(),
 ) -> Transcription:
     """The QCQP of ``task``.
 
@@ -440,4 +498,4 @@ def build_transcription(
     Programs built from the same task declare their variables in the same order, so a
     solution vector of one is a warm start for another.
     """
-    return _Builder(task, pattern, complementarity_tolerance).build()
+    return _Builder(task, pattern, complementarity_tolerance, tightening).build()

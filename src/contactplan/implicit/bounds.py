@@ -1,0 +1,81 @@
+"""Bounds implied by a task's limits, used to tighten its relaxation.
+
+Every bound here holds at every feasible point of the task's QCQP (it follows from the
+step limits, the start and the targets), so adding it changes no plan and no optimum,
+only the relaxation.
+
+**Heading arcs.** A box turns by at most Δθ_max per step from its start heading θ_0, and
+must reach its target heading θ_T (if one is given) in the remaining steps, so at knot k
+
+    θ_k ∈ [θ_0 − kΔθ_max, θ_0 + kΔθ_max] ∩ [θ_T − (N−1−k)Δθ_max, θ_T + (N−1−k)Δθ_max]
+          ∩ heading_range (if the box declares one).
+
+On SO(2) an arc [lo, hi] of half-width w < π is the set of unit vectors (c, s) in the
+half-plane c cos m + s sin m ≥ cos w (m the arc's middle), and inside the box spanned by
+the extremes of cos and sin over the arc.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from contactplan.implicit.system import Box, Task
+
+
+@dataclass(frozen=True)
+class HeadingArc:
+    """θ ∈ [lower, upper] (rad), with what it implies for (c, s) = (cos θ, sin θ)."""
+
+    lower: float
+    upper: float
+
+    @property
+    def middle(self) -> float:
+        return 0.5 * (self.lower + self.upper)
+
+    @property
+    def half_width(self) -> float:
+        return 0.5 * (self.upper - self.lower)
+
+    def _contains_angle(self, angle: float) -> bool:
+        """Whether angle + 2πj lies in the arc for some integer j."""
+        j = math.ceil((self.lower - angle) / (2 * math.pi))
+        return angle + 2 * math.pi * j <= self.upper
+
+    def cos_range(self) -> tuple[float, float]:
+        ends = (math.cos(self.lower), math.cos(self.upper))
+        return (-1.0 if self._contains_angle(math.pi) else min(ends), 1.0 if self._contains_angle(0.0) else max(ends))
+
+    def sin_range(self) -> tuple[float, float]:
+        ends = (math.sin(self.lower), math.sin(self.upper))
+        return (-1.0 if self._contains_angle(-0.5 * math.pi) else min(ends),
+                1.0 if self._contains_angle(0.5 * math.pi) else max(ends))
+
+    @property
+    def restricts(self) -> bool:
+        """Whether the arc is shorter than the whole circle."""
+        return self.half_width < math.pi
+
+
+def heading_arcs(task: Task, body: Box) -> list[HeadingArc]:
+    """The arc of headings box ``body`` can have at each knot k = 0 … N−1 (see the module
+    docstring); the arc is empty-safe: an infeasible intersection keeps the forward arc
+    (the relaxation then reports the infeasibility through the target constraints)."""
+    theta0 = body.pose[2]
+    step = task.max_rotation_step
+    last = task.horizon - 1
+    target = next((t.theta for t in task.body_targets if t.body == body.name and t.theta is not None), None)
+    arcs = []
+    for k in range(task.horizon):
+        lower, upper = theta0 - k * step, theta0 + k * step
+        if target is not None:
+            # the target's angle, unwrapped next to the forward arc
+            goal = target + 2 * math.pi * round((theta0 - target) / (2 * math.pi))
+            lower, upper = max(lower, goal - (last - k) * step), min(upper, goal + (last - k) * step)
+        if body.heading_range is not None:
+            lower, upper = max(lower, body.heading_range[0]), min(upper, body.heading_range[1])
+        if lower > upper:
+            lower, upper = theta0 - k * step, theta0 + k * step
+        arcs.append(HeadingArc(lower, upper))
+    return arcs
