@@ -59,7 +59,7 @@ def test_more_fingers_are_configuration():
         (dict(width=-0.2), r"Box 'box'\.width must be positive; got -0\.2"),
         (dict(mass=float("nan")), r"Box 'box'\.mass must be a finite number; got nan"),
         (dict(pose=(0.0, 0.15)), r"Box 'box'\.pose must be a sequence of 3 finite numbers"),
-        (dict(motion="fly"), r"Box 'box'\.motion must be one of 'planar', 'slide_x'; got 'fly'"),
+        (dict(motion="fly"), r"Box 'box'\.motion must be one of 'planar', 'translate', 'slide_x'; got 'fly'"),
     ],
 )
 def test_box_validation(kwargs, match):

@@ -48,7 +48,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def _load_task(args):
-    from contactplan.implicit.system import task_from_dict
+    from contactplan.implicit.task_io import task_from_dict
     from contactplan.implicit.tasks import make_task
 
     if args.task is not None:

@@ -46,9 +46,9 @@ from contactplan.implicit.system import (
     FingerTarget,
     TableContact,
     Task,
-    task_from_dict,
-    task_to_dict,
 )
+from contactplan.implicit.link import LinkFinger
+from contactplan.implicit.task_io import task_from_dict, task_to_dict
 from contactplan.implicit.tasks import TASKS, make_task
 
 __all__ = [
@@ -60,6 +60,7 @@ __all__ = [
     "FingerContact",
     "FingerTarget",
     "ImplicitResult",
+    "LinkFinger",
     "PlannerOptions",
     "RelaxedSolution",
     "TableContact",

@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from contactplan.implicit.link import LinkFinger
 from contactplan.implicit.system import Box, Task
 
 
@@ -58,24 +59,33 @@ class HeadingArc:
         return self.half_width < math.pi
 
 
-def heading_arcs(task: Task, body: Box) -> list[HeadingArc]:
-    """The arc of headings box ``body`` can have at each knot k = 0 … N−1 (see the module
-    docstring); the arc is empty-safe: an infeasible intersection keeps the forward arc
-    (the relaxation then reports the infeasibility through the target constraints)."""
-    theta0 = body.pose[2]
-    step = task.max_rotation_step
-    last = task.horizon - 1
-    target = next((t.theta for t in task.body_targets if t.body == body.name and t.theta is not None), None)
+def reachable_arcs(start: float, step: float, horizon: int, target: float | None = None,
+                   limits: tuple[float, float] | None = None) -> list[HeadingArc]:
+    """The arc of angles reachable at each knot k = 0 … horizon−1 from ``start`` in steps of at
+    most ``step``, that can still reach ``target`` (if given) at the last knot, inside
+    ``limits`` (if given). An empty intersection keeps the forward arc (the relaxation then
+    reports the infeasibility through the target constraints)."""
+    last = horizon - 1
     arcs = []
-    for k in range(task.horizon):
-        lower, upper = theta0 - k * step, theta0 + k * step
+    for k in range(horizon):
+        lower, upper = start - k * step, start + k * step
         if target is not None:
-            # the target's angle, unwrapped next to the forward arc
-            goal = target + 2 * math.pi * round((theta0 - target) / (2 * math.pi))
+            goal = target + 2 * math.pi * round((start - target) / (2 * math.pi))
             lower, upper = max(lower, goal - (last - k) * step), min(upper, goal + (last - k) * step)
-        if body.heading_range is not None:
-            lower, upper = max(lower, body.heading_range[0]), min(upper, body.heading_range[1])
+        if limits is not None:
+            lower, upper = max(lower, limits[0]), min(upper, limits[1])
         if lower > upper:
-            lower, upper = theta0 - k * step, theta0 + k * step
+            lower, upper = start - k * step, start + k * step
         arcs.append(HeadingArc(lower, upper))
     return arcs
+
+
+def heading_arcs(task: Task, body: Box) -> list[HeadingArc]:
+    """The heading arc of box ``body`` at each knot (see the module docstring)."""
+    target = next((t.theta for t in task.body_targets if t.body == body.name and t.theta is not None), None)
+    return reachable_arcs(body.pose[2], task.max_rotation_step, task.horizon, target, body.heading_range)
+
+
+def joint_arcs(task: Task, finger: LinkFinger) -> list[HeadingArc]:
+    """The joint-angle arc of a link finger at each knot (its joint limits and step)."""
+    return reachable_arcs(finger.angle, finger.max_joint_step, task.horizon, None, finger.joint_range)

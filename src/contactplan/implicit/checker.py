@@ -14,7 +14,10 @@ the poses and compared with what the file claims. At every knot k it verifies:
 * ``complementarity``: residuals φ λ_n, (γ + v)λ_f⁺, (γ − v)λ_f⁻, (μλ_n − λ_f⁺ − λ_f⁻)γ and
   γ ≥ |v|; ``sliding_friction``: a sliding contact has λ_t = −μ λ_n sign(v);
 * ``relative_velocity`` (the file's v_rel equals the backward difference of the poses),
-  ``no_slip``, ``step_limits``, ``workspace``, ``start`` and ``target``.
+  ``no_slip``, ``step_limits``, ``workspace``, ``start`` and ``target``;
+* ``heading`` (a box with a ``heading_range`` stays inside it) and, for a link finger
+  (``"type": "link"``), ``link`` (the tip at the link's length from the joint, the joint
+  inside its range) with its joint steps under ``step_limits``.
 
 Residuals are compared non-dimensionally (lengths / L, forces / m·g, speeds / (L/Δt))
 against :data:`TOLERANCE`.
@@ -125,12 +128,44 @@ class _Checker:
         rx, ry = _rotate(theta, self.body_point(body, c["point"]))
         return y + ry, x + rx, (x + rx, y + ry), (0.0, 1.0), (1.0, 0.0)
 
+    def finger_start(self, finger: Mapping[str, Any]) -> tuple[float, float]:
+        if finger.get("type") == "link":
+            angle, length = float(finger["angle"]), float(finger["length"])
+            return (finger["base"][0] + length * math.cos(angle), finger["base"][1] + length * math.sin(angle))
+        return (float(finger["position"][0]), float(finger["position"][1]))
+
+    def joint_angle(self, k: int, name: str) -> float:
+        finger = self.fingers[name]
+        px, py = self.steps[k]["fingers"][name]
+        return math.atan2(py - finger["base"][1], px - finger["base"][0])
+
+    def check_links(self, k: int) -> None:
+        for name, finger in self.fingers.items():
+            if finger.get("type") != "link":
+                continue
+            px, py = self.steps[k]["fingers"][name]
+            reach = math.hypot(px - finger["base"][0], py - finger["base"][1])
+            self.expect(k, "link", abs(reach - finger["length"]) / self.L,
+                        f"{name}: tip {reach:.4g} m from the joint, link length {finger['length']:.4g} m")
+            if finger.get("joint_range") is not None:
+                lo, hi = finger["joint_range"]
+                q = self.joint_angle(k, name)
+                q = q + 2 * math.pi * round((float(finger["angle"]) - q) / (2 * math.pi))
+                self.expect(k, "link", max(lo - q, q - hi, 0.0), f"{name}: joint angle {q:.4g} outside {finger['joint_range']}")
+        for name, body in self.bodies.items():
+            if body.get("heading_range") is not None:
+                lo, hi = body["heading_range"]
+                theta = self.pose(k, name)[2]
+                theta = theta + 2 * math.pi * round((float(body["pose"][2]) - theta) / (2 * math.pi))
+                self.expect(k, "heading", max(lo - theta, theta - hi, 0.0), f"{name}: heading {theta:.4g} outside {body['heading_range']}")
+
     def run(self) -> list[Violation]:
         self.check_start_and_target()
         for k in range(len(self.steps)):
             self.check_geometry(k)
             self.check_contacts(k)
             self.check_balance(k)
+            self.check_links(k)
             if k > 0:
                 self.check_steps(k)
         return self.violations
@@ -146,9 +181,9 @@ class _Checker:
             residual = max(abs(x - x0), abs(y - y0)) / self.L + abs(math.remainder(theta - theta0, 2 * math.pi))
             self.expect(first, "start", residual, f"{name} starts at ({x:.4g}, {y:.4g}, {theta:.4g}), not at its start pose")
         for name, finger in self.fingers.items():
-            p = self.steps[first]["fingers"][name]
-            residual = max(abs(p[0] - finger["position"][0]), abs(p[1] - finger["position"][1])) / self.L
-            self.expect(first, "start", residual, f"{name} starts at {p}, not at {finger['position']}")
+            p, start = self.steps[first]["fingers"][name], self.finger_start(finger)
+            residual = max(abs(p[0] - start[0]), abs(p[1] - start[1])) / self.L
+            self.expect(first, "start", residual, f"{name} starts at {p}, not at {start}")
         for target in self.task.get("body_targets", ()):
             x, y, theta = self.pose(last, target["body"])
             for key, value, scale in (("x", x, self.L), ("y", y, self.L), ("theta", theta, 1.0)):
@@ -235,7 +270,7 @@ class _Checker:
                 fx, fy = fx + force[0], fy + force[1]
                 torque += _cross((point[0] - x, point[1] - y), force)
             self.expect(k, "force_balance", math.hypot(fx, fy) / self.F, f"{bname}: net force ({fx:.3g}, {fy:.3g}) N")
-            if body.get("motion", "planar") == "planar":
+            if body.get("motion", "planar") != "slide_x":
                 self.expect(k, "torque_balance", abs(torque) / (self.F * self.L), f"{bname}: net torque {torque:.3g} N·m")
 
     def check_steps(self, k: int) -> None:
@@ -245,10 +280,16 @@ class _Checker:
             self.expect(k, "step_limits", (max(abs(x1 - x0), abs(y1 - y0)) - step) / self.L, f"{bname} moves more than {step} m")
             turn = abs(math.remainder(t1 - t0, 2 * math.pi))
             self.expect(k, "step_limits", turn - float(self.task["max_rotation_step"]), f"{bname} turns {turn:.3g} rad")
+            x_s, y_s, t_s = body["pose"]
             if body.get("motion", "planar") == "slide_x":
-                x_s, y_s, t_s = body["pose"]
                 self.expect(k, "step_limits", abs(y1 - y_s) / self.L + abs(t1 - t_s), f"{bname} may only slide along x")
+            if body.get("motion", "planar") == "translate":
+                self.expect(k, "step_limits", abs(math.remainder(t1 - t_s, 2 * math.pi)), f"{bname} may not turn")
         for fname, finger in self.fingers.items():
+            if finger.get("type") == "link":
+                turn = abs(math.remainder(self.joint_angle(k, fname) - self.joint_angle(k - 1, fname), 2 * math.pi))
+                self.expect(k, "step_limits", turn - float(finger["max_joint_step"]), f"{fname}'s joint turns {turn:.3g} rad")
+                continue
             p0, p1 = self.steps[k - 1]["fingers"][fname], self.steps[k]["fingers"][fname]
             move = max(abs(p1[0] - p0[0]), abs(p1[1] - p0[1]))
             self.expect(k, "step_limits", (move - finger["max_step"]) / self.L, f"{fname} moves {move:.3g} m in one step")

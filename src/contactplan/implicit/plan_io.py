@@ -38,7 +38,7 @@ from typing import Any
 
 from contactplan.errors import InputError
 from contactplan.implicit.planner import ImplicitResult
-from contactplan.implicit.system import task_to_dict
+from contactplan.implicit.task_io import task_to_dict
 
 FORMAT = "contactplan.implicit.plan/1"
 

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from contactplan.errors import InputError
+from contactplan.implicit.link import LinkFinger
 from contactplan.implicit.system import Task
 from contactplan.implicit.transcription import Transcription, build_transcription
 
@@ -101,6 +102,16 @@ def random_start(transcription: Transcription, rng: np.random.Generator) -> np.n
         for i, key in enumerate(("x", "y")):
             if target is not None and getattr(target, key) is not None:
                 goal[i] = getattr(target, key)
+        if isinstance(finger, LinkFinger):
+            goal_angle = math.atan2(goal[1] - finger.base[1], goal[0] - finger.base[0])
+            goal_angle += 2 * math.pi * round((finger.angle - goal_angle) / (2 * math.pi))
+            angles = finger.angle + _schedule(rng, N) * (goal_angle - finger.angle) + rng.normal(0.0, 0.1, N)
+            angles[0] = finger.angle
+            fingers[finger.name] = np.array([finger.tip(q) for q in angles])
+            for k, knot in enumerate(transcription.knots):
+                for var, value in zip(knot.joints[finger.name], (math.cos(angles[k]), math.sin(angles[k]))):
+                    put(var, value)
+            continue
         path = start + np.outer(_schedule(rng, N), goal - start) + rng.normal(0.0, 0.1 * L, (N, 2))
         path[0] = start
         fingers[finger.name] = path

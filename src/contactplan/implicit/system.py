@@ -24,10 +24,17 @@ Validation happens here, before any program is built: every error is an
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Any, Literal, Mapping
+from dataclasses import dataclass, field, fields, replace
+from typing import Any, Literal
 
 from contactplan.errors import InputError
+from contactplan.implicit.link import LinkFinger
+from contactplan.implicit.validation import choice as _choice
+from contactplan.implicit.validation import fail as _fail
+from contactplan.implicit.validation import finite as _finite
+from contactplan.implicit.validation import non_negative as _non_negative
+from contactplan.implicit.validation import positive as _positive
+from contactplan.implicit.validation import vector as _vector
 
 Motion = Literal["planar", "translate", "slide_x"]
 FaceName = Literal["left", "right", "bottom", "top"]
@@ -55,50 +62,6 @@ NAMED_POINTS: dict[str, tuple[float, float]] = {
 CORNERS = ("bottom_left", "bottom_right", "top_right", "top_left")
 
 STANDARD_GRAVITY = 9.81
-
-
-def _fail(owner: str, name: str, value: Any, requirement: str) -> InputError:
-    return InputError(f"{owner}.{name} must be {requirement}; got {value!r}.")
-
-
-def _finite(owner: str, name: str, value: Any) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise _fail(owner, name, value, "a finite number") from None
-    if not math.isfinite(number):
-        raise _fail(owner, name, value, "a finite number")
-    return number
-
-
-def _positive(owner: str, name: str, value: Any) -> float:
-    number = _finite(owner, name, value)
-    if number <= 0.0:
-        raise _fail(owner, name, value, "positive")
-    return number
-
-
-def _non_negative(owner: str, name: str, value: Any) -> float:
-    number = _finite(owner, name, value)
-    if number < 0.0:
-        raise _fail(owner, name, value, "non-negative")
-    return number
-
-
-def _vector(owner: str, name: str, value: Any, size: int) -> tuple[float, ...]:
-    try:
-        items = tuple(value)
-    except TypeError:
-        raise _fail(owner, name, value, f"a sequence of {size} finite numbers") from None
-    if len(items) != size:
-        raise _fail(owner, name, value, f"a sequence of {size} finite numbers")
-    return tuple(_finite(owner, f"{name}[{i}]", v) for i, v in enumerate(items))
-
-
-def _choice(owner: str, name: str, value: Any, allowed: tuple[str, ...]) -> str:
-    if value not in allowed:
-        raise _fail(owner, name, value, "one of " + ", ".join(repr(a) for a in allowed))
-    return value
 
 
 @dataclass(frozen=True)
@@ -330,7 +293,7 @@ class Task:
 
     name: str
     bodies: tuple[Box, ...]
-    fingers: tuple[Finger, ...]
+    fingers: tuple[Finger | LinkFinger, ...]
     contacts: tuple[FingerContact | TableContact, ...]
     body_targets: tuple[BodyTarget, ...] = ()
     finger_targets: tuple[FingerTarget, ...] = ()
@@ -507,7 +470,7 @@ class Task:
     def body(self, name: str) -> Box:
         return next(b for b in self.bodies if b.name == name)
 
-    def finger(self, name: str) -> Finger:
+    def finger(self, name: str) -> Finger | LinkFinger:
         return next(f for f in self.fingers if f.name == name)
 
     def with_horizon(self, horizon: int) -> "Task":
@@ -525,52 +488,3 @@ def finger_slab_coordinates(
     bx, by = c * dx + s * dy, -s * dx + c * dy
     nx, ny = FACE_NORMALS[face]
     return nx * bx + ny * by - body.face_offset(face), ny * bx - nx * by
-
-
-def task_to_dict(task: Task) -> dict[str, Any]:
-    """A JSON-ready description of ``task`` (inverse of :func:`task_from_dict`)."""
-    data = asdict(task)
-    data["contacts"] = [
-        {"type": "finger", **asdict(c)} if isinstance(c, FingerContact) else {"type": "table", **asdict(c)}
-        for c in task.contacts
-    ]
-    return data
-
-
-def task_from_dict(data: Mapping[str, Any]) -> Task:
-    """Build and validate a :class:`Task` from a (JSON) mapping.
-
-    Raises:
-        InputError: unknown or missing keys, or any invalid value.
-    """
-    if not isinstance(data, Mapping):
-        raise InputError(f"a task description must be a JSON object; got {type(data).__name__}.")
-
-    def build(cls, item: Any, where: str):
-        if not isinstance(item, Mapping):
-            raise InputError(f"{where} must be a JSON object; got {item!r}.")
-        allowed = {f.name for f in fields(cls)}
-        unknown = sorted(set(item) - allowed)
-        if unknown:
-            raise InputError(f"{where} has unknown keys {unknown}; allowed: {sorted(allowed)}.")
-        try:
-            return cls(**item)
-        except TypeError as exc:
-            raise InputError(f"{where}: {exc}.") from None
-
-    items = dict(data)
-    for key, cls in (("bodies", Box), ("fingers", Finger), ("body_targets", BodyTarget),
-                     ("finger_targets", FingerTarget)):
-        items[key] = tuple(build(cls, entry, f"task.{key}[{i}]") for i, entry in enumerate(items.get(key, ())))
-    contacts = []
-    for i, entry in enumerate(items.get("contacts", ())):
-        if not isinstance(entry, Mapping) or entry.get("type") not in ("finger", "table"):
-            raise InputError(f"task.contacts[{i}] must be an object with \"type\": \"finger\" or \"table\"; got {entry!r}.")
-        body = {k: v for k, v in entry.items() if k != "type"}
-        if entry["type"] == "table" and isinstance(body.get("point"), list):
-            body["point"] = tuple(body["point"])
-        contacts.append(build(FingerContact if entry["type"] == "finger" else TableContact, body, f"task.contacts[{i}]"))
-    items["contacts"] = tuple(contacts)
-    if "costs" in items:
-        items["costs"] = build(Costs, items["costs"], "task.costs")
-    return build(Task, items, "task")

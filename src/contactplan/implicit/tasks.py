@@ -12,14 +12,22 @@ friction 0.5, except the 1-D problem which uses a 0.2 m cube that only slides al
   the box, one on the top face brakes the fall once the centre of mass has passed over
   the pivot (without friction a single finger could not do both).
 * ``push-1d``: the smallest case, a finger pushing a box along a line (horizon 10).
+* ``push-link``: the push done by a one-link finger, a 1.1 m pendulum on a revolute joint
+  1.2 m above the table whose tip sweeps a shallow arc 0.1–0.16 m above it: the joint
+  angle is the finger's variable (:class:`~contactplan.implicit.link.LinkFinger`). (A
+  one-link finger cannot follow the left face through a whole flip-up: for the box of
+  these tasks no joint position and length keep the tip circle on the face at every
+  heading from 0 to −90° with a margin above 6 mm.)
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Callable
 
 from contactplan.errors import InputError
+from contactplan.implicit.link import LinkFinger
 from contactplan.implicit.system import (
     Box,
     BodyTarget,
@@ -105,6 +113,20 @@ def two_finger(horizon: int = 10) -> Task:
     return _flip("two-finger", "two fingers tip the box 90° onto its side", horizon, False, True)
 
 
+def push_link(horizon: int = 10) -> Task:
+    """The push with a one-link (pendulum) finger whose tip pushes the left face."""
+    base, length = (0.05, 1.2), 1.1
+    start = -0.5 * math.pi - math.asin(0.35 / length)  # the tip at x = −0.3 m
+    task = push(horizon)
+    return replace(
+        task,
+        name="push-link",
+        description="a one-link finger pushes the box 0.3 m along the table and backs off",
+        fingers=(LinkFinger("finger", base=base, length=length, angle=start, max_joint_step=0.15 / length),),
+        finger_targets=(FingerTarget("finger", x=0.0),),
+    )
+
+
 def push_1d(horizon: int = 10) -> Task:
     """A finger sliding along a line pushes a box 0.3 m (the smallest case).
 
@@ -132,6 +154,7 @@ TASKS: dict[str, Callable[..., Task]] = {
     "flipup-in-place": flipup_in_place,
     "two-finger": two_finger,
     "push-1d": push_1d,
+    "push-link": push_link,
 }
 """Shipped tasks by name; each factory takes the horizon (number of knots)."""
 

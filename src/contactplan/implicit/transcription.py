@@ -46,7 +46,8 @@ from contactplan.implicit.complementarity import (
     friction_pairs,
     normal_pairs,
 )
-from contactplan.implicit.bounds import heading_arcs
+from contactplan.implicit.bounds import heading_arcs, joint_arcs
+from contactplan.implicit.link import LinkFinger
 from contactplan.implicit.system import FACE_NORMALS, CORNERS, FingerContact, TableContact, Task
 from contactplan.implicit.trajectory import ContactTrajectory, Trajectory
 
@@ -109,6 +110,7 @@ class Knot:
     bodies: dict[str, BodyKnot] = field(default_factory=dict)
     fingers: dict[str, np.ndarray] = field(default_factory=dict)
     finger_in_body: dict[str, np.ndarray] = field(default_factory=dict)
+    joints: dict[str, tuple] = field(default_factory=dict)
     contacts: dict[str, ContactKnot] = field(default_factory=dict)
     variables: list = field(default_factory=list)
     interface: list = field(default_factory=list)
@@ -225,6 +227,7 @@ class _Builder:
         self.task = task
         self.tightening = tightening
         self.arcs = {b.name: heading_arcs(task, b) for b in task.bodies}
+        self.joints = {f.name: joint_arcs(task, f) for f in task.fingers if isinstance(f, LinkFinger)}
         self.pattern = pattern
         self.tolerance = tolerance
         self.prog = MathematicalProgram()
@@ -272,15 +275,7 @@ class _Builder:
             if body.motion != "slide_x":
                 pose.y = self.variable(knot, f"{body.name}.y[{k}]", 0.0, y_max, True)
             if body.motion == "planar":
-                arc = self.arcs[body.name][k]
-                use = self.tightening.heading_arcs and arc.restricts
-                c_range, s_range = (arc.cos_range(), arc.sin_range()) if use else ((-1.0, 1.0), (-1.0, 1.0))
-                pose.c = self.variable(knot, f"{body.name}.c[{k}]", *c_range, True)
-                pose.s = self.variable(knot, f"{body.name}.s[{k}]", *s_range, True)
-                add_equality(self.prog, pose.c * pose.c + pose.s * pose.s - 1.0, "so2")
-                if use:
-                    add_nonnegative(self.prog, math.cos(arc.middle) * pose.c + math.sin(arc.middle) * pose.s
-                                    - math.cos(arc.half_width), f"{body.name} heading arc at knot {k}")
+                pose.c, pose.s = self.unit_vector(knot, f"{body.name}", k, self.arcs[body.name][k])
             if body.motion != "slide_x":
                 touching = {c.point if isinstance(c.point, str) else None
                             for c in self.task.contacts if isinstance(c, TableContact) and c.body == body.name}
@@ -290,12 +285,37 @@ class _Builder:
                         add_nonnegative(self.prog, height, f"{body.name} corner {corner} above the table at knot {k}")
             knot.bodies[body.name] = pose
 
+    def unit_vector(self, knot: Knot, name: str, k: int, arc) -> tuple:
+        """(c, s) = (cos, sin) of an angle on ``arc`` at knot k: c² + s² = 1 ("so2") and, with
+        ``heading_arcs``, the arc's box as bounds and its chord's half-plane as a row."""
+        use = self.tightening.heading_arcs and arc.restricts
+        c_range, s_range = (arc.cos_range(), arc.sin_range()) if use else ((-1.0, 1.0), (-1.0, 1.0))
+        c = self.variable(knot, f"{name}.c[{k}]", *c_range, True)
+        s = self.variable(knot, f"{name}.s[{k}]", *s_range, True)
+        add_equality(self.prog, c * c + s * s - 1.0, "so2")
+        if use:
+            add_nonnegative(self.prog, math.cos(arc.middle) * c + math.sin(arc.middle) * s - math.cos(arc.half_width),
+                            f"{name} arc at knot {k}")
+        return c, s
+
     def add_fingers(self, knot: Knot, k: int) -> None:
         from pydrake.symbolic import Expression
 
         x_min, x_max, y_max = (v / self.length for v in self.task.workspace)
         for finger in self.task.fingers:
             px, py = (Expression(v / self.length) for v in finger.position)
+            if isinstance(finger, LinkFinger):
+                c, s = (math.cos(finger.angle), math.sin(finger.angle))
+                if k > 0:
+                    c, s = self.unit_vector(knot, finger.name, k, self.joints[finger.name][k])
+                knot.joints[finger.name] = (c, s)
+                l = finger.length / self.length
+                px, py = finger.base[0] / self.length + l * c, finger.base[1] / self.length + l * s
+                if k > 0:
+                    add_constraint(self.prog, px, x_min, x_max, f"{finger.name} tip in the workspace at knot {k}")
+                    add_constraint(self.prog, py, 0.0, y_max, f"{finger.name} tip above the table at knot {k}")
+                knot.fingers[finger.name] = np.array([as_expression(px), as_expression(py)], dtype=object)
+                continue
             if k > 0:
                 px = self.variable(knot, f"{finger.name}.x[{k}]", x_min, x_max, True)
                 if finger.motion == "planar":
@@ -436,6 +456,13 @@ class _Builder:
                 add_constraint(self.prog, a.c * b.c + a.s * b.s, math.cos(self.task.max_rotation_step), np.inf,
                                "rotation step")
         for finger in self.task.fingers:
+            if isinstance(finger, LinkFinger):
+                (c, s), (c0, s0) = now.joints[finger.name], before.joints[finger.name]
+                chord = 2.0 * math.sin(0.5 * finger.max_joint_step)
+                self.bound(c - c0, chord, f"{finger.name} joint step cos at knot {k}")
+                self.bound(s - s0, chord, f"{finger.name} joint step sin at knot {k}")
+                add_constraint(self.prog, c * c0 + s * s0, math.cos(finger.max_joint_step), np.inf, "joint step")
+                continue
             delta = [a - b for a, b in zip(now.fingers[finger.name], before.fingers[finger.name])]
             for axis, d in zip("xy", delta):
                 self.bound(d, finger.max_step / self.length, f"{finger.name} step {axis} at knot {k}")
