@@ -29,11 +29,11 @@ from typing import Literal, Mapping
 
 import numpy as np
 
-from contactplan.errors import InputError, SolverError
+from contactplan.errors import InfeasibleProblemError, InputError, SolverError
 from contactplan.implicit.complementarity import Pattern
 from contactplan.implicit.system import Task
 from contactplan.implicit.trajectory import Mode, Trajectory
-from contactplan.implicit.transcription import Transcription, build_transcription
+from contactplan.implicit.transcription import Tightening, Transcription, build_transcription
 from contactplan.relax import (
     RelaxationOptions,
     SolverChoice,
@@ -73,9 +73,13 @@ class PlannerOptions:
         solver: conic solver for the SDP.
         rounding: ``"nlp"`` or ``"pattern"``.
         nlp_solver: the local solver tried first (the other one is the fallback).
+        tightening: redundant rows and bounds written into the QCQP for its relaxation
+            (:class:`~contactplan.implicit.transcription.Tightening`; none changes the
+            feasible set, so the bound stays a bound of the same problem).
     """
 
     relaxation: RelaxationOptions = RelaxationOptions()
+    tightening: Tightening = Tightening()
     solver: SolverChoice = DEFAULT_SOLVER
     rounding: Rounding = "nlp"
     nlp_solver: NlpSolverName = "snopt"
@@ -276,6 +280,28 @@ class RelaxedSolution:
     problem_size: Mapping[str, int]
 
 
+CLARABEL_RETRIES = (
+    ("iterative refinement", (("iterative_refinement_enable", 1),)),
+    ("no equilibration", (("iterative_refinement_enable", 1), ("equilibrate_enable", 0))),
+)
+"""Clarabel settings tried in order after a numerical failure (not after infeasibility)."""
+
+
+def _solve_sdp(program, choice: SolverChoice, what: str):
+    """:func:`solve_convex`, retried with :data:`CLARABEL_RETRIES` when Clarabel fails numerically."""
+    retries = CLARABEL_RETRIES if choice.name == "clarabel" else ()
+    for label, settings in retries:
+        try:
+            return solve_convex(program, choice, what=what)
+        except InfeasibleProblemError:
+            raise
+        except SolverError as exc:
+            log.info("%s: %s; retrying with %s", what, exc, label)
+            for key, value in settings:
+                choice = choice.with_option(key, value)
+    return solve_convex(program, choice, what=what)
+
+
 def solve_relaxation(task: Task, options: PlannerOptions = PlannerOptions()) -> RelaxedSolution:
     """Transcribe ``task``, relax it and solve the SDP.
 
@@ -285,7 +311,7 @@ def solve_relaxation(task: Task, options: PlannerOptions = PlannerOptions()) -> 
     """
     start = time.perf_counter()
     times: dict[str, float] = {}
-    transcription = build_transcription(task)
+    transcription = build_transcription(task, tightening=options.tightening)
     times["build"] = time.perf_counter() - start
     log.info("%s: QCQP with %d variables, %d complementarity pairs, %d knots", task.name,
              transcription.prog.num_vars(), len(transcription.pairs), task.horizon)
@@ -298,7 +324,7 @@ def solve_relaxation(task: Task, options: PlannerOptions = PlannerOptions()) -> 
              max(len(b) for b in relaxation.moment_blocks), relaxation.num_variables)
 
     tick = time.perf_counter()
-    sdp = solve_convex(relaxation.program, options.solver, what=f"{options.relaxation.variant} relaxation of {task.name}")
+    sdp = _solve_sdp(relaxation.program, options.solver, f"{options.relaxation.variant} relaxation of {task.name}")
     times["sdp"] = time.perf_counter() - tick
     lower_bound = float(sdp.get_optimal_cost())
     tightness = Tightness(
@@ -332,12 +358,13 @@ def round_solution(relaxed: RelaxedSolution) -> ImplicitResult:
     tick = time.perf_counter()
     if options.rounding == "nlp":
         rounded, final, nlp_name = solve_nlp(
-            lambda eps: transcription if eps == 0.0 else build_transcription(task, complementarity_tolerance=eps),
+            lambda eps: transcription if eps == 0.0 else build_transcription(
+                task, complementarity_tolerance=eps, tightening=options.tightening),
             guess, options.nlp_solver)
     else:
         pattern = read_pattern(transcription, guess)
         rounded, final, nlp_name = solve_nlp(
-            lambda eps: build_transcription(task, pattern), guess, options.nlp_solver,
+            lambda eps: build_transcription(task, pattern, tightening=options.tightening), guess, options.nlp_solver,
             what="fixed-pattern problem", homotopy=False)
     times = dict(relaxed.times)
     times["round"] = time.perf_counter() - tick

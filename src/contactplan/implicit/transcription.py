@@ -200,17 +200,25 @@ class Transcription:
 
 @dataclass(frozen=True)
 class Tightening:
-    """Redundant facts written into the QCQP for its relaxation (none changes the feasible set).
+    """Redundant facts written into the QCQP for its relaxation; none changes the feasible set.
 
     Attributes:
-        heading_arcs: bound (c, s) of every box at every knot by its reachable heading arc
-            (:func:`~contactplan.implicit.bounds.heading_arcs`): the box of the arc as
-            variable bounds and the chord's half-plane as a linear row.
-        linear_link: write the finger's world/body link p_WF = p_WB + R p_BF as the linear
-            equality p_WF = p_WB + R̄ p_BF + e with R̄ the rotation of the arc's middle and
-            e = (R − R̄) p_BF a bounded variable (|e| ≤ 2 sin(w/2) ‖p_BF‖_max, w the arc's
-            half-width): the relaxation multiplies linear equalities by every variable, so
-            second moments of world and body positions are tied up to e.
+        heading_arcs: bound (c, s) of every box (and a link finger's joint) at every knot
+            by its reachable arc (:func:`~contactplan.implicit.bounds.heading_arcs`): the
+            arc's box as variable bounds and its chord's half-plane as a linear row.
+        linear_link: write every rotation of a body-frame vector v at knot k as
+            R v = R̄ v + ε, with R̄ the rotation of the arc's middle and ε a variable defined
+            by ε = (R − R̄) v (a "rotation" equality). The rest becomes linear (the finger's
+            world/body link p_WF = p_WB + R p_BF, the finger forces in the force balance,
+            the table arms in the torque balance), and linear equalities are what the
+            relaxation multiplies by every variable of a block; products of the quadratic
+            ones would need degree-3 moments. Since ‖R − R̄‖ = 2|sin((θ − θ̄)/2)| ≤ κ =
+            2 sin(w/2) on an arc of half-width w, ε obeys the implied linear rows
+            |ε_i| ≤ κ (n_Bᵀ p_BF + half face) for the link (‖p_BF‖ ≤ |φ + d| + |τ|),
+            |ε_i| ≤ κ √(1 + μ²) λ_n for a finger force (friction cone) and
+            |δ| ≤ κ ‖r‖ √(1 + μ²) λ_n for a table torque. Exact at w = 0 (the planar push
+            with the heading pinned relaxes as tightly as the ``translate`` push), weaker as
+            the arcs widen.
     """
 
     heading_arcs: bool = True
@@ -333,7 +341,7 @@ class _Builder:
                 geometry = self.finger_geometry(knot, k, contact, span)
                 gamma_max = 2.0 * body.face_half_length(contact.face) / self.length
             else:
-                geometry = self.table_geometry(pose, k, contact)
+                geometry = self.table_geometry(knot, pose, k, contact)
                 r = np.array(body.point(contact.point)) / self.length
                 gamma_max = task.max_body_step / self.length + math.sqrt(2.0) * self.chord * float(np.linalg.norm(r))
             phi, v_rel, to_world, arm_torque, point_W = geometry
@@ -386,32 +394,69 @@ class _Builder:
         else:
             v_rel = 0.0
 
+        norm = self.task.max_force * math.hypot(1.0, contact.friction)
+
         def to_world(lam_n, lam_t):
-            return pose.rotate([-n_B[i] * lam_n + t_B[i] * lam_t for i in range(2)])
+            # ‖F_B‖ ≤ √(1 + μ²) λ_n inside the friction cone
+            return self.rotated(knot, k, body.name, pose, [-n_B[i] * lam_n + t_B[i] * lam_t for i in range(2)],
+                                norm, f"{contact.name}.force_W", math.hypot(1.0, contact.friction) * lam_n)
 
         def arm_torque(lam_n, lam_t):
             return -(d * lam_t + tau * lam_n)
 
         return phi, v_rel, to_world, arm_torque, p_WF
 
-    def add_link(self, knot: Knot, k: int, contact: FingerContact, pose: BodyKnot, p_WF, p_BF, reach: float) -> None:
-        """p_WF = p_WB + R p_BF, directly or through the bounded correction e (``linear_link``);
-        ``reach`` bounds ‖p_BF‖."""
-        arc = self.arcs[contact.body][k]
-        if not (self.tightening.linear_link and self.tightening.heading_arcs and arc.restricts):
-            for finger_axis, body_axis in zip(p_WF, pose.point(p_BF)):
-                add_equality(self.prog, finger_axis - body_axis, "rotation")
-            return
-        reference = BodyKnot(0.0, 0.0, math.cos(arc.middle), math.sin(arc.middle))
-        limit = 2.0 * math.sin(0.5 * min(arc.half_width, math.pi)) * reach
-        e = [self.variable(knot, f"{contact.finger}.link_{contact.body}.{axis}[{k}]", -limit, limit)
-             for axis in "xy"]
-        exact, approx = pose.rotate(p_BF), reference.rotate(p_BF)
-        for i in range(2):
-            add_equality(self.prog, p_WF[i] - pose_xy(pose)[i] - approx[i] - e[i], "link")
-            add_equality(self.prog, e[i] - (exact[i] - approx[i]), "rotation")
+    def linearized(self, knot: Knot, k: int, body: str) -> bool:
+        """Whether rotations of ``body`` at knot k are written around the arc's middle."""
+        arc = self.arcs[body][k]
+        return k > 0 and self.tightening.linear_link and self.tightening.heading_arcs and arc.restricts
 
-    def table_geometry(self, pose: BodyKnot, k: int, contact: TableContact):
+    def correction(self, knot: Knot, k: int, name: str, exact, approx, limit: float, scale=None,
+                   interface: bool = False):
+        """A variable ε = exact − approx ("rotation") returned as ``approx + ε``: the linear
+        part a relaxation multiplies by every variable. |ε| ≤ ``limit``, and if ``scale``
+        (an affine expression ≥ 0 that bounds ‖v‖ of the rotated vector) is given, also the
+        linear rows |ε| ≤ κ · scale with κ = limit / (the bound on scale's value) folded in
+        by the caller: |ε| ≤ ``scale``."""
+        eps = self.variable(knot, f"{name}[{k}]", -limit, limit, interface)
+        add_equality(self.prog, eps - (exact - approx), "rotation")
+        if scale is not None:
+            add_nonnegative(self.prog, scale - eps, f"{name} correction at knot {k}")
+            add_nonnegative(self.prog, scale + eps, f"{name} correction at knot {k}")
+        return approx + eps
+
+    def kappa(self, body: str, k: int) -> float:
+        """‖R − R̄‖ on the arc of ``body`` at knot k: 2 sin(w/2)."""
+        return 2.0 * math.sin(0.5 * min(self.arcs[body][k].half_width, math.pi))
+
+    def rotated(self, knot: Knot, k: int, body: str, pose: BodyKnot, v, norm: float, name: str,
+                norm_expr=None, interface: bool = False):
+        """R(c, s) v, exactly or (``linear_link``) as R̄ v + ε with R̄ the rotation of the
+        arc's middle and |ε_i| ≤ ‖R − R̄‖ ‖v‖ ≤ κ ``norm`` (``norm`` bounds ‖v‖; the affine
+        ``norm_expr`` ≥ ‖v‖, if given, adds the rows |ε_i| ≤ κ ``norm_expr``)."""
+        exact = pose.rotate(v)
+        if not self.linearized(knot, k, body):
+            return exact
+        arc = self.arcs[body][k]
+        approx = BodyKnot(0.0, 0.0, math.cos(arc.middle), math.sin(arc.middle)).rotate(v)
+        kappa = self.kappa(body, k)
+        scale = None if norm_expr is None else kappa * norm_expr
+        return np.array([self.correction(knot, k, f"{name}.{axis}", exact[i], approx[i], kappa * norm, scale, interface)
+                         for i, axis in enumerate("xy")], dtype=object)
+
+    def add_link(self, knot: Knot, k: int, contact: FingerContact, pose: BodyKnot, p_WF, p_BF, reach: float) -> None:
+        """p_WF = p_WB + R p_BF (:meth:`rotated`; ``reach`` bounds ‖p_BF‖)."""
+        body = self.task.body(contact.body)
+        n_B = FACE_NORMALS[contact.face]
+        t_B = (n_B[1], -n_B[0])
+        # ‖p_BF‖ ≤ |n_Bᵀ p_BF| + |t_Bᵀ p_BF| ≤ n_Bᵀ p_BF + half the face (in front of the face)
+        bound = _dot(n_B, p_BF) + body.face_half_length(contact.face) / self.length
+        arm = self.rotated(knot, k, contact.body, pose, p_BF, reach, f"{contact.finger}.link_{contact.body}",
+                           bound, True)
+        for i in range(2):
+            add_equality(self.prog, p_WF[i] - pose_xy(pose)[i] - arm[i], "rotation" if not self.linearized(knot, k, contact.body) else "link")
+
+    def table_geometry(self, knot: Knot, pose: BodyKnot, k: int, contact: TableContact):
         """φ, v_rel, force map, torque map and contact point of a body point on the table."""
         body = self.task.body(contact.body)
         r = np.array(body.point(contact.point)) / self.length
@@ -426,7 +471,15 @@ class _Builder:
             return np.array([lam_t, lam_n], dtype=object)
 
         def arm_torque(lam_n, lam_t):
-            return arm[0] * lam_n - arm[1] * lam_t
+            exact = arm[0] * lam_n - arm[1] * lam_t
+            if body.motion != "planar" or not self.linearized(knot, k, body.name):
+                return exact
+            arc = self.arcs[body.name][k]
+            middle = BodyKnot(0.0, 0.0, math.cos(arc.middle), math.sin(arc.middle)).rotate(r)
+            # |((R − R̄) r) × λ_W| ≤ κ ‖r‖ ‖λ_W‖ ≤ κ ‖r‖ √(1 + μ²) λ_n
+            scale = self.kappa(body.name, k) * float(np.linalg.norm(r)) * math.hypot(1.0, contact.friction)
+            return self.correction(knot, k, f"{contact.name}.torque", exact, middle[0] * lam_n - middle[1] * lam_t,
+                                   scale * self.task.max_force, scale * lam_n)
 
         return point[1], v_rel, to_world, arm_torque, point
 
