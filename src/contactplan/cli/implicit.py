@@ -2,11 +2,14 @@
 
     contactplan implicit --task push|flipup|flipup-in-place|two-finger|push-1d
                          [--config TASK.json] [--horizon N] [--relaxation shor|eq|rlt]
-                         [--dense] [--rounding nlp|pattern] [--no-media] --out DIR
+                         [--dense] [--rounding nlp|pattern] [--no-tightening]
+                         [--reference STARTS] [--no-media] --out DIR
 
 writes ``DIR/plan.json`` (checked by the independent checker before it is written),
 ``DIR/plan.png`` (forces and contact-mode schedule), ``DIR/plan.gif`` and, with ffmpeg,
-``DIR/plan.mp4``, and prints a one-line JSON summary. Exit codes: 0 success, 1 planning
+``DIR/plan.mp4``, and prints a one-line JSON summary. ``--reference STARTS`` also runs the
+random-start search of :mod:`contactplan.implicit.reference` and records its best cost as
+``stats.reference_cost`` in ``plan.json`` (and ``reference_cost`` in the summary). Exit codes: 0 success, 1 planning
 failed (solver failure, or a rounded plan rejected by the checker), 2 bad input or an
 infeasible task (one line on stderr, no traceback).
 """
@@ -23,7 +26,7 @@ from contactplan.errors import InfeasibleProblemError, InputError, SolverError
 
 log = logging.getLogger(__name__)
 
-TASK_CHOICES = ("push", "flipup", "flipup-in-place", "two-finger", "push-1d")
+TASK_CHOICES = ("push", "flipup", "flipup-in-place", "two-finger", "push-1d", "push-link")
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -42,6 +45,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--dense", action="store_true", help="one dense PSD block instead of band sparsity")
     parser.add_argument("--rounding", choices=("nlp", "pattern"), default="nlp",
                         help="local NLP from the relaxation (default) or fixed complementarity pattern")
+    parser.add_argument("--no-tightening", action="store_true",
+                        help="relax the plain transcription (no heading arcs, no linearized rotations)")
+    parser.add_argument("--reference", type=int, default=0, metavar="STARTS",
+                        help="also run STARTS local solves from random starts; plan.json gains stats.reference_cost")
     parser.add_argument("--no-media", action="store_true", help="skip the PNG and the animation")
     parser.add_argument("--out", type=Path, required=True, help="output directory")
     return parser
@@ -67,17 +74,23 @@ def _plan(args) -> int:
     from contactplan.implicit.checker import check_plan
     from contactplan.implicit.plan_io import plan_to_dict, write_plan
     from contactplan.implicit.planner import PlannerOptions, plan
+    from contactplan.implicit.reference import reference_search
+    from contactplan.implicit.transcription import Tightening
     from contactplan.relax import RelaxationOptions
 
     if args.horizon is not None and args.horizon < 2:
         raise InputError(f"--horizon must be an integer ≥ 2; got {args.horizon}.")
+    if args.reference < 0:
+        raise InputError(f"--reference must be a number of starts ≥ 0; got {args.reference}.")
     task = _load_task(args)
     options = PlannerOptions(
         relaxation=RelaxationOptions(variant=args.relaxation, sparsity="dense" if args.dense else "band"),
         rounding=args.rounding,
+        tightening=Tightening(False, False) if args.no_tightening else Tightening(),
     )
     result = plan(task, options)
-    document = plan_to_dict(result)
+    reference = reference_search(task, starts=args.reference) if args.reference else None
+    document = plan_to_dict(result, reference)
     violations = check_plan(document)
     if violations:
         worst = max(violations, key=lambda v: v.value)
@@ -97,6 +110,8 @@ def _plan(args) -> int:
         "gap": result.gap, "max_eigenvalue_ratio": result.tightness.max_eigenvalue_ratio,
         "violations": dict(result.tightness.violations), "times": dict(result.times),
     }
+    if reference is not None:
+        summary["reference_cost"] = reference.best_cost
     sys.stdout.write(json.dumps(summary) + "\n")
     return 0
 

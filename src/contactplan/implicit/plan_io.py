@@ -13,6 +13,8 @@ SI units (m, rad, N, s); the cost, lower bound and tightness metrics are non-dim
                     "violations": {"complementarity": ..., "so2": ..., ...}},
       "times": {"build": ..., "relax": ..., "sdp": ..., "round": ..., "total": ...},
       "statuses": {...}, "problem_size": {...},
+      "stats": {"reference_cost": 0.89, "reference_starts": 20, "reference_feasible": 20},
+                                     # only when the random-start reference was run
       "steps": [
         {"k": 0, "t": 0.0,
          "bodies": {"box": {"x": ..., "y": ..., "theta": ...}},
@@ -38,6 +40,7 @@ from typing import Any
 
 from contactplan.errors import InputError
 from contactplan.implicit.planner import ImplicitResult
+from contactplan.implicit.reference import ReferenceResult
 from contactplan.implicit.task_io import task_to_dict
 
 FORMAT = "contactplan.implicit.plan/1"
@@ -48,8 +51,9 @@ def _number(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def plan_to_dict(result: ImplicitResult) -> dict[str, Any]:
-    """The JSON-ready plan of ``result``."""
+def plan_to_dict(result: ImplicitResult, reference: ReferenceResult | None = None) -> dict[str, Any]:
+    """The JSON-ready plan of ``result``; with ``reference`` (the random-start search of
+    :mod:`~contactplan.implicit.reference`) it gains ``stats.reference_cost``."""
     traj = result.trajectory
     steps = []
     for k, t in enumerate(traj.times):
@@ -91,6 +95,9 @@ def plan_to_dict(result: ImplicitResult) -> dict[str, Any]:
         "times": dict(result.times),
         "statuses": dict(result.statuses),
         "problem_size": dict(result.problem_size),
+        **({"stats": {"reference_cost": None if reference.best_cost is None else float(reference.best_cost),
+                      "reference_starts": reference.starts, "reference_feasible": reference.feasible,
+                      "reference_seconds": float(reference.seconds)}} if reference is not None else {}),
         "steps": steps,
     }
 
