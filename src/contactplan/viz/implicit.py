@@ -49,6 +49,12 @@ def _box_outline(body: Mapping[str, Any], pose: Mapping[str, float]) -> np.ndarr
     return corners @ np.array([[c, s], [-s, c]]) + np.array([pose["x"], pose["y"]])
 
 
+def _link_base(plan: Mapping[str, Any], finger: str) -> tuple[float, float] | None:
+    """The joint position of a link finger (``"type": "link"``), ``None`` for a point finger."""
+    spec = next((f for f in plan["task"]["fingers"] if f["name"] == finger), {})
+    return tuple(spec["base"]) if spec.get("type") == "link" else None
+
+
 def _force_vectors(plan: Mapping[str, Any], step: Mapping[str, Any]) -> list[tuple[np.ndarray, np.ndarray]]:
     """(contact point, force on the box in W) of every contact at one knot (the plan lists
     a knot's contacts in the order of the task's contacts)."""
@@ -74,6 +80,7 @@ def _limits(plan: Mapping[str, Any]) -> tuple[tuple[float, float], tuple[float, 
         for name, pose in step["bodies"].items():
             points.extend(_box_outline(bodies[name], pose))
         points.extend(np.array(p) for p in step["fingers"].values())
+    points.extend(np.array(f["base"]) for f in plan["task"]["fingers"] if f.get("type") == "link")
     pts = np.array(points)
     margin = 0.1 * max(np.ptp(pts[:, 0]), np.ptp(pts[:, 1]), 0.1)
     return ((pts[:, 0].min() - margin, pts[:, 0].max() + margin), (-margin, pts[:, 1].max() + margin))
@@ -114,6 +121,10 @@ def plot_forces_and_modes(plan: Mapping[str, Any], path: str | Path) -> Path:
     for finger in steps[0]["fingers"]:
         track = np.array([s["fingers"][finger] for s in steps])
         ax_scene.plot(track[:, 0], track[:, 1], "o-", ms=3, lw=1.0, label=finger)
+        base = _link_base(plan, finger)
+        if base is not None:
+            for tip in track:
+                ax_scene.plot([base[0], tip[0]], [base[1], tip[1]], "-", color="0.6", lw=0.6)
     ax_scene.set_xlim(*xlim)
     ax_scene.set_ylim(*ylim)
     ax_scene.set_aspect("equal")
@@ -194,6 +205,10 @@ def animate_plan(plan: Mapping[str, Any], path: str | Path, fps: int = 12) -> Pa
                     outline = _box_outline(bodies[name], pose)
                     ax.fill(outline[:, 0], outline[:, 1], color="#9ecae1", ec="#08519c", lw=1.5)
                 for name, p in state["fingers"].items():
+                    base = _link_base(plan, name)
+                    if base is not None:
+                        ax.plot([base[0], p[0]], [base[1], p[1]], "-", color="#31a354", lw=3, solid_capstyle="round")
+                        ax.plot(base[0], base[1], "s", color="#006d2c", ms=6)
                     ax.plot(p[0], p[1], "o", color="#31a354", ms=7)
                 if frame == 0:
                     for point, force in _force_vectors(plan, steps[k]):
