@@ -74,7 +74,8 @@ def rows(horizon: int) -> dict[str, dict]:
     add("push-translate/default", "push", "default", "planar push, θ held (translate)", motion="translate")
     for config in ("baseline", "arcs", "default"):
         add(f"push/{config}", "push", config, "full push")
-    add("push-heading/default", "push", "default", "push, heading ≤ 0.3 rad imposed", heading_range=[-0.3, 0.3])
+    add("push-heading/default", "push", "default", "push, |θ| ≤ 0.3 rad imposed", heading_range=[-0.3, 0.3])
+    add("push-heading-0.1/default", "push", "default", "push, |θ| ≤ 0.1 rad imposed", heading_range=[-0.1, 0.1])
     for task in ("flipup", "flipup-in-place", "two-finger"):
         for config in ("baseline", "default"):
             add(f"{task}/{config}", task, config, "flip")

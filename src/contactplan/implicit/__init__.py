@@ -7,14 +7,19 @@ equalities; the whole trajectory is one QCQP, relaxed to one SDP by the shared l
 
 Modules, one job each:
 
-* :mod:`~contactplan.implicit.system` -- bodies, fingers, contact pairs, costs, tasks
-  (dataclasses with validation, JSON round trip);
+* :mod:`~contactplan.implicit.system` -- bodies, point fingers, contact pairs, costs, tasks
+  (dataclasses with validation); :mod:`~contactplan.implicit.link` -- the one-link finger;
+  :mod:`~contactplan.implicit.task_io` -- their JSON round trip;
+* :mod:`~contactplan.implicit.bounds` -- heading and joint arcs implied by the step limits;
 * :mod:`~contactplan.implicit.complementarity` -- contact → linear inequalities +
   quadratic equalities;
 * :mod:`~contactplan.implicit.transcription` -- the whole-trajectory QCQP, variables
   grouped per knot for band sparsity;
-* :mod:`~contactplan.implicit.tasks` -- push, flipup, flipup-in-place, two-finger, push-1d;
+* :mod:`~contactplan.implicit.tasks` -- push, flipup, flipup-in-place, two-finger, push-1d,
+  push-link;
 * :mod:`~contactplan.implicit.planner` -- relax, solve, round; :class:`ImplicitResult`;
+* :mod:`~contactplan.implicit.reference` -- best of local solves from random starts (splits
+  a gap into the bound's and the rounding's part);
 * :mod:`~contactplan.implicit.plan_io` / :mod:`~contactplan.implicit.checker` -- plan
   files and their independent checker;
 * :mod:`contactplan.cli.implicit` (above this package) -- the ``contactplan implicit`` subcommand.

@@ -281,6 +281,10 @@ class RelaxedSolution:
 
 
 CLARABEL_RETRIES = (
+    # push with a heading limit of ±0.1 rad: NumericalError at 1e-7 (and with the two below),
+    # solved with 1e-6 and tolerances 1e-5
+    ("static regularization 1e-6", (("static_regularization_constant", 1e-6), ("tol_gap_abs", 1e-5),
+                                    ("tol_gap_rel", 1e-5), ("tol_feas", 1e-5), ("tol_ktratio", 1e-5))),
     ("iterative refinement", (("iterative_refinement_enable", 1),)),
     ("no equilibration", (("iterative_refinement_enable", 1), ("equilibrate_enable", 0))),
 )
