@@ -9,8 +9,9 @@
    are the read-back point.
 3. Round from ξ:
    * ``"nlp"``: a local NLP on the original complementarity QCQP warm-started at ξ
-     (SNOPT directly, SNOPT along a complementarity homotopy, IPOPT; the best feasible
-     result is kept);
+     (SNOPT directly, SNOPT along a complementarity homotopy, IPOPT), and SNOPT along the
+     homotopy from a few samples ξ + σ ⊙ z with the relaxation's spread σ; the best
+     feasible result is kept;
    * ``"pattern"``: read the complementarity pattern from ξ (in each pair the smaller
      factor is set to zero), replace the products by those linear equalities and solve
      the remaining (still bilinear) problem with the same NLP solvers from ξ.
@@ -73,6 +74,9 @@ class PlannerOptions:
         solver: conic solver for the SDP.
         rounding: ``"nlp"`` or ``"pattern"``.
         nlp_solver: the local solver tried first (the other one is the fallback).
+        rounding_samples: further ``"nlp"`` rounding starts drawn around ξ with the
+            relaxation's spread (:func:`round_from_samples`);
+            the cheapest feasible plan of all starts is kept.
         tightening: redundant rows and bounds written into the QCQP for its relaxation
             (:class:`~contactplan.implicit.transcription.Tightening`; none changes the
             feasible set, so the bound stays a bound of the same problem).
@@ -83,10 +87,13 @@ class PlannerOptions:
     solver: SolverChoice = DEFAULT_SOLVER
     rounding: Rounding = "nlp"
     nlp_solver: NlpSolverName = "snopt"
+    rounding_samples: int = 4
 
     def __post_init__(self) -> None:
         if self.rounding not in ("nlp", "pattern"):
             raise InputError(f"PlannerOptions.rounding must be 'nlp' or 'pattern'; got {self.rounding!r}.")
+        if isinstance(self.rounding_samples, bool) or not isinstance(self.rounding_samples, int) or self.rounding_samples < 0:
+            raise InputError(f"PlannerOptions.rounding_samples must be an integer ≥ 0; got {self.rounding_samples!r}.")
         if self.nlp_solver not in ("snopt", "ipopt"):
             raise InputError(f"PlannerOptions.nlp_solver must be 'snopt' or 'ipopt'; got {self.nlp_solver!r}.")
 
@@ -263,6 +270,7 @@ class RelaxedSolution:
         transcription: the QCQP.
         lower_bound: optimal value of the SDP.
         guess: read-back point ξ (first moments), ordered as the QCQP's variables.
+        spread: the relaxation's standard deviation of each variable, √(E[y_i²] − ξ_i²).
         tightness: eigenvalue ratios and quadratic-equality violations at ξ.
         times: seconds of build, relax and sdp.
         sdp_status: the conic solver's status.
@@ -278,6 +286,7 @@ class RelaxedSolution:
     times: Mapping[str, float]
     sdp_status: str
     problem_size: Mapping[str, int]
+    spread: np.ndarray | None = None
 
 
 CLARABEL_RETRIES = (
@@ -337,9 +346,14 @@ def solve_relaxation(task: Task, options: PlannerOptions = PlannerOptions()) -> 
     )
     log.info("%s: lower bound %.6g in %.2f s, max λ₂/λ₁ %.3g", task.name, lower_bound, times["sdp"],
              tightness.max_eigenvalue_ratio)
-    guess = np.asarray(sdp.GetSolution(transcription.prog.decision_variables()), dtype=float)
+    variables = transcription.prog.decision_variables()
+    guess = np.asarray(sdp.GetSolution(variables), dtype=float)
     guess.flags.writeable = False
+    second = np.array([float(sdp.GetSolution(relaxation.second_moment(v, v))) for v in variables])
+    spread = np.sqrt(np.maximum(second - guess ** 2, 0.0))
+    spread.flags.writeable = False
     return RelaxedSolution(
+        spread=spread,
         task=task,
         options=options,
         transcription=transcription,
@@ -361,10 +375,22 @@ def round_solution(relaxed: RelaxedSolution) -> ImplicitResult:
     task, options, transcription, guess = relaxed.task, relaxed.options, relaxed.transcription, relaxed.guess
     tick = time.perf_counter()
     if options.rounding == "nlp":
-        rounded, final, nlp_name = solve_nlp(
-            lambda eps: transcription if eps == 0.0 else build_transcription(
-                task, complementarity_tolerance=eps, tightening=options.tightening),
-            guess, options.nlp_solver)
+        built = {0.0: transcription}
+
+        def build(eps: float) -> Transcription:
+            if eps not in built:
+                built[eps] = build_transcription(task, complementarity_tolerance=eps, tightening=options.tightening)
+            return built[eps]
+
+        try:
+            rounded, final, nlp_name = solve_nlp(build, guess, options.nlp_solver)
+        except SolverError:
+            rounded, final, nlp_name = None, transcription, ""
+        rounded, nlp_name = round_from_samples(build, relaxed, rounded, nlp_name, options.rounding_samples)
+        if rounded is None:
+            raise SolverError(f"the rounding NLP found no feasible plan of {task.name} from the relaxation's point "
+                              f"or {options.rounding_samples} samples around it; try --rounding pattern, a stronger "
+                              "relaxation or a longer horizon", solver="snopt/ipopt", status="infeasible")
     else:
         pattern = read_pattern(transcription, guess)
         rounded, final, nlp_name = solve_nlp(
@@ -394,6 +420,24 @@ def round_solution(relaxed: RelaxedSolution) -> ImplicitResult:
         statuses={"sdp": relaxed.sdp_status, "rounding": nlp_name},
         problem_size=relaxed.problem_size,
     )
+
+
+def round_from_samples(build, relaxed: RelaxedSolution, best, label: str, samples: int):
+    """The cheaper of ``best`` (a local solution from ξ, or ``None``) and SNOPT along the
+    complementarity homotopy from ``samples`` points ξ + σ ⊙ z, z ~ N(0, I) (σ the
+    relaxation's spread, seed 0): the relaxation's second moments say how far each
+    variable ranges, which a start from ξ alone ignores. Returns (result, label)."""
+    if not samples or relaxed.spread is None:
+        return best, label
+    rng = np.random.default_rng(0)
+    exact = build(0.0)
+    for index in range(samples):
+        start = relaxed.guess + relaxed.spread * rng.standard_normal(relaxed.guess.shape)
+        result, _ = solve_homotopy(build, exact, start, "snopt")
+        if result is not None and result.is_success() and (
+                best is None or result.get_optimal_cost() < best.get_optimal_cost() - 1e-9):
+            best, label = result, f"snopt (homotopy, sample {index + 1})"
+    return best, label
 
 
 def plan(task: Task, options: PlannerOptions = PlannerOptions()) -> ImplicitResult:
