@@ -89,3 +89,24 @@ def test_unknown_task_is_an_argparse_error(tmp_path):
     with pytest.raises(SystemExit) as exc:
         _run("--task", "juggle", "--out", str(tmp_path))
     assert exc.value.code == 2
+
+
+def test_reference_starts_are_recorded(tmp_path, capsys):
+    out = tmp_path / "ref"
+    assert _run("--task", "push-1d", "--horizon", "6", "--reference", "3", "--no-media", "--out", str(out)) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    stats = json.loads((out / "plan.json").read_text())["stats"]
+    assert stats["reference_starts"] == 3 and stats["reference_cost"] == pytest.approx(summary["reference_cost"])
+    assert stats["reference_cost"] >= summary["lower_bound"] * (1 - 1e-5)
+    _expect_exit_2(capsys, "--task", "push-1d", "--reference", "-1", "--out", str(tmp_path / "o"),
+                   match="--reference must be a number of starts ≥ 0")
+
+
+def test_link_finger_task_from_a_config_file(tmp_path, capsys):
+    config = tmp_path / "link.json"
+    config.write_text(json.dumps(task_to_dict(make_task("push-link"))))
+    out = tmp_path / "link"
+    assert _run("--config", str(config), "--relaxation", "eq", "--no-tightening", "--no-media", "--out", str(out)) == 0
+    document = json.loads((out / "plan.json").read_text())
+    assert document["task"]["fingers"][0]["type"] == "link"
+    assert check_plan_file(out / "plan.json") == []
