@@ -25,9 +25,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
-from typing import Any, Literal
+from typing import Literal
 
-from contactplan.errors import InputError
 from contactplan.implicit.link import LinkFinger
 from contactplan.implicit.validation import choice as _choice
 from contactplan.implicit.validation import fail as _fail

@@ -31,7 +31,7 @@ of two consecutive knots: the band-sparse relaxation uses those pairs as PSD blo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -49,71 +49,9 @@ from contactplan.implicit.complementarity import (
 from contactplan.implicit.bounds import heading_arcs, joint_arcs
 from contactplan.implicit.link import LinkFinger
 from contactplan.implicit.system import FACE_NORMALS, CORNERS, FingerContact, TableContact, Task
+from contactplan.implicit.knots import BodyKnot, ContactKnot, Knot, dot as _dot, pose_xy
+from contactplan.implicit.linearize import Linearizer, Tightening
 from contactplan.implicit.trajectory import ContactTrajectory, Trajectory
-
-
-def pose_xy(pose) -> tuple:
-    """(x, y) of a :class:`BodyKnot`."""
-    return (pose.x, pose.y)
-
-
-def _dot(a, b):
-    """aᵀb for two 2-vectors (plain arithmetic: safe for symbolic entries)."""
-    return a[0] * b[0] + a[1] * b[1]
-
-
-@dataclass
-class BodyKnot:
-    """Symbolic pose of one box at one knot (non-dimensional)."""
-
-    x: object
-    y: object
-    c: object
-    s: object
-
-    def rotate(self, v) -> np.ndarray:
-        """R(c, s) v."""
-        return np.array([self.c * v[0] - self.s * v[1], self.s * v[0] + self.c * v[1]], dtype=object)
-
-    def point(self, r) -> np.ndarray:
-        """p_WB + R r for a body-frame point r."""
-        rx, ry = self.rotate(r)
-        return np.array([self.x + rx, self.y + ry], dtype=object)
-
-
-@dataclass
-class ContactKnot:
-    """Symbolic quantities of one contact at one knot (non-dimensional)."""
-
-    lambda_n: object
-    lambda_f: np.ndarray
-    gamma: object
-    phi: object
-    v_rel: object
-    force_W: np.ndarray
-    torque: object
-    point_W: np.ndarray
-
-    @property
-    def lambda_t(self):
-        return self.lambda_f[0] - self.lambda_f[1]
-
-
-@dataclass
-class Knot:
-    """Everything at knot k.
-
-    ``variables`` are its decision variables; ``interface`` the subset that constraints
-    or costs coupling it with knot k+1 use (poses, finger positions).
-    """
-
-    bodies: dict[str, BodyKnot] = field(default_factory=dict)
-    fingers: dict[str, np.ndarray] = field(default_factory=dict)
-    finger_in_body: dict[str, np.ndarray] = field(default_factory=dict)
-    joints: dict[str, tuple] = field(default_factory=dict)
-    contacts: dict[str, ContactKnot] = field(default_factory=dict)
-    variables: list = field(default_factory=list)
-    interface: list = field(default_factory=list)
 
 
 @dataclass
@@ -198,34 +136,7 @@ class Transcription:
                           fingers=fingers, contacts=tuple(contacts))
 
 
-@dataclass(frozen=True)
-class Tightening:
-    """Redundant facts written into the QCQP for its relaxation; none changes the feasible set.
-
-    Attributes:
-        heading_arcs: bound (c, s) of every box (and a link finger's joint) at every knot
-            by its reachable arc (:func:`~contactplan.implicit.bounds.heading_arcs`): the
-            arc's box as variable bounds and its chord's half-plane as a linear row.
-        linear_link: write every rotation of a body-frame vector v at knot k as
-            R v = R̄ v + ε, with R̄ the rotation of the arc's middle and ε a variable defined
-            by ε = (R − R̄) v (a "rotation" equality). The rest becomes linear (the finger's
-            world/body link p_WF = p_WB + R p_BF, the finger forces in the force balance,
-            the table arms in the torque balance), and linear equalities are what the
-            relaxation multiplies by every variable of a block; products of the quadratic
-            ones would need degree-3 moments. Since ‖R − R̄‖ = 2|sin((θ − θ̄)/2)| ≤ κ =
-            2 sin(w/2) on an arc of half-width w, ε obeys the implied linear rows
-            |ε_i| ≤ κ (n_Bᵀ p_BF + half face) for the link (‖p_BF‖ ≤ |φ + d| + |τ|),
-            |ε_i| ≤ κ √(1 + μ²) λ_n for a finger force (friction cone) and
-            |δ| ≤ κ ‖r‖ √(1 + μ²) λ_n for a table torque. Exact at w = 0 (the planar push
-            with the heading pinned relaxes as tightly as the ``translate`` push), weaker as
-            the arcs widen.
-    """
-
-    heading_arcs: bool = True
-    linear_link: bool = True
-
-
-class _Builder:
+class _Builder(Linearizer):
     """Writes the QCQP of one task (one method per family of constraints)."""
 
     def __init__(self, task: Task, pattern: Pattern | None, tolerance: float,
@@ -406,55 +317,17 @@ class _Builder:
 
         return phi, v_rel, to_world, arm_torque, p_WF
 
-    def linearized(self, knot: Knot, k: int, body: str) -> bool:
-        """Whether rotations of ``body`` at knot k are written around the arc's middle."""
-        arc = self.arcs[body][k]
-        return k > 0 and self.tightening.linear_link and self.tightening.heading_arcs and arc.restricts
-
-    def correction(self, knot: Knot, k: int, name: str, exact, approx, limit: float, scale=None,
-                   interface: bool = False):
-        """A variable ε = exact − approx ("rotation") returned as ``approx + ε``: the linear
-        part a relaxation multiplies by every variable. |ε| ≤ ``limit``, and if ``scale``
-        (an affine expression ≥ 0 that bounds ‖v‖ of the rotated vector) is given, also the
-        linear rows |ε| ≤ κ · scale with κ = limit / (the bound on scale's value) folded in
-        by the caller: |ε| ≤ ``scale``."""
-        eps = self.variable(knot, f"{name}[{k}]", -limit, limit, interface)
-        add_equality(self.prog, eps - (exact - approx), "rotation")
-        if scale is not None:
-            add_nonnegative(self.prog, scale - eps, f"{name} correction at knot {k}")
-            add_nonnegative(self.prog, scale + eps, f"{name} correction at knot {k}")
-        return approx + eps
-
-    def kappa(self, body: str, k: int) -> float:
-        """‖R − R̄‖ on the arc of ``body`` at knot k: 2 sin(w/2)."""
-        return 2.0 * math.sin(0.5 * min(self.arcs[body][k].half_width, math.pi))
-
-    def rotated(self, knot: Knot, k: int, body: str, pose: BodyKnot, v, norm: float, name: str,
-                norm_expr=None, interface: bool = False):
-        """R(c, s) v, exactly or (``linear_link``) as R̄ v + ε with R̄ the rotation of the
-        arc's middle and |ε_i| ≤ ‖R − R̄‖ ‖v‖ ≤ κ ``norm`` (``norm`` bounds ‖v‖; the affine
-        ``norm_expr`` ≥ ‖v‖, if given, adds the rows |ε_i| ≤ κ ``norm_expr``)."""
-        exact = pose.rotate(v)
-        if not self.linearized(knot, k, body):
-            return exact
-        arc = self.arcs[body][k]
-        approx = BodyKnot(0.0, 0.0, math.cos(arc.middle), math.sin(arc.middle)).rotate(v)
-        kappa = self.kappa(body, k)
-        scale = None if norm_expr is None else kappa * norm_expr
-        return np.array([self.correction(knot, k, f"{name}.{axis}", exact[i], approx[i], kappa * norm, scale, interface)
-                         for i, axis in enumerate("xy")], dtype=object)
-
     def add_link(self, knot: Knot, k: int, contact: FingerContact, pose: BodyKnot, p_WF, p_BF, reach: float) -> None:
         """p_WF = p_WB + R p_BF (:meth:`rotated`; ``reach`` bounds ‖p_BF‖)."""
         body = self.task.body(contact.body)
         n_B = FACE_NORMALS[contact.face]
-        t_B = (n_B[1], -n_B[0])
         # ‖p_BF‖ ≤ |n_Bᵀ p_BF| + |t_Bᵀ p_BF| ≤ n_Bᵀ p_BF + half the face (in front of the face)
         bound = _dot(n_B, p_BF) + body.face_half_length(contact.face) / self.length
         arm = self.rotated(knot, k, contact.body, pose, p_BF, reach, f"{contact.finger}.link_{contact.body}",
                            bound, True)
         for i in range(2):
-            add_equality(self.prog, p_WF[i] - pose_xy(pose)[i] - arm[i], "rotation" if not self.linearized(knot, k, contact.body) else "link")
+            family = "link" if self.linearized(knot, k, contact.body) else "rotation"
+            add_equality(self.prog, p_WF[i] - pose_xy(pose)[i] - arm[i], family)
 
     def table_geometry(self, knot: Knot, pose: BodyKnot, k: int, contact: TableContact):
         """φ, v_rel, force map, torque map and contact point of a body point on the table."""
