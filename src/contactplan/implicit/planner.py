@@ -9,9 +9,9 @@
    are the read-back point.
 3. Round from ξ:
    * ``"nlp"``: a local NLP on the original complementarity QCQP warm-started at ξ
-     (SNOPT directly, SNOPT along a complementarity homotopy, IPOPT), and SNOPT along the
-     homotopy from a few samples ξ + σ ⊙ z with the relaxation's spread σ; the best
-     feasible result is kept;
+     (SNOPT directly, SNOPT along a complementarity homotopy, IPOPT), the fixed-pattern
+     problem below from ξ, and SNOPT along the homotopy from a few samples ξ + σ ⊙ z with
+     the relaxation's spread σ; the best feasible result is kept;
    * ``"pattern"``: read the complementarity pattern from ξ (in each pair the smaller
      factor is set to zero), replace the products by those linear equalities and solve
      the remaining (still bilinear) problem with the same NLP solvers from ξ.
@@ -386,6 +386,7 @@ def round_solution(relaxed: RelaxedSolution) -> ImplicitResult:
             rounded, final, nlp_name = solve_nlp(build, guess, options.nlp_solver)
         except SolverError:
             rounded, final, nlp_name = None, transcription, ""
+        rounded, nlp_name = _better(rounded, nlp_name, *_round_pattern(relaxed))
         rounded, nlp_name = round_from_samples(build, relaxed, rounded, nlp_name, options.rounding_samples)
         if rounded is None:
             raise SolverError(f"the rounding NLP found no feasible plan of {task.name} from the relaxation's point "
@@ -420,6 +421,28 @@ def round_solution(relaxed: RelaxedSolution) -> ImplicitResult:
         statuses={"sdp": relaxed.sdp_status, "rounding": nlp_name},
         problem_size=relaxed.problem_size,
     )
+
+
+def _better(best, label: str, other, other_label: str):
+    """The cheaper feasible one of two local results (either may be ``None``)."""
+    if other is not None and (best is None or other.get_optimal_cost() < best.get_optimal_cost() - 1e-9):
+        return other, other_label
+    return best, label
+
+
+def _round_pattern(relaxed: RelaxedSolution):
+    """The fixed-pattern problem (:func:`read_pattern` at ξ) solved from ξ: (result or
+    ``None``, label). Its plans satisfy every complementarity constraint, so they are
+    plans of the task; on the θ-held push (N = 10) it reached 0.8877 where the direct
+    and homotopy solves from ξ stopped at 1.03."""
+    task, options = relaxed.task, relaxed.options
+    pattern = read_pattern(relaxed.transcription, relaxed.guess)
+    try:
+        result, _, name = solve_nlp(lambda eps: build_transcription(task, pattern, tightening=options.tightening),
+                                    relaxed.guess, options.nlp_solver, what="fixed-pattern problem", homotopy=False)
+    except SolverError:
+        return None, ""
+    return result, f"{name} (fixed pattern)"
 
 
 def round_from_samples(build, relaxed: RelaxedSolution, best, label: str, samples: int):
