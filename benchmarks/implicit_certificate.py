@@ -76,6 +76,7 @@ def rows(horizon: int) -> dict[str, dict]:
         add(f"push/{config}", "push", config, "full push")
     add("push-heading/default", "push", "default", "push, |θ| ≤ 0.3 rad imposed", heading_range=[-0.3, 0.3])
     add("push-heading-0.1/default", "push", "default", "push, |θ| ≤ 0.1 rad imposed", heading_range=[-0.1, 0.1])
+    add("push-heading-0.03/default", "push", "default", "push, |θ| ≤ 0.03 rad imposed", heading_range=[-0.03, 0.03])
     for task in ("flipup", "flipup-in-place", "two-finger"):
         for config in ("baseline", "default"):
             add(f"{task}/{config}", task, config, "flip")
