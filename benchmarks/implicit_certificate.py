@@ -82,6 +82,8 @@ def rows(horizon: int) -> dict[str, dict]:
             add(f"{task}/{config}", task, config, "flip")
     add("push-link/default", "push-link", "default", "one-link finger")
     add("three-finger/default", "three-finger", "default", "three point fingers (configuration)")
+    add("three-finger-5/default", "three-finger", "default", "three point fingers (configuration)", horizon=5)
+    add("two-finger-5/default", "two-finger", "default", "two point fingers", horizon=5)
     return out
 
 
