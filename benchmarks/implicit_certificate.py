@@ -118,7 +118,7 @@ def run_row(spec: dict, repeats: int) -> dict:
         times=dict(result.times), time=statistics.median(times), all_times=times,
         max_eigenvalue_ratio=result.tightness.max_eigenvalue_ratio,
         violations=dict(result.tightness.violations), problem_size=dict(result.problem_size),
-        rounding=result.statuses["rounding"], checker_violations=len(violations),
+        rounding=result.statuses["rounding"], sdp_status=result.statuses["sdp"], checker_violations=len(violations),
     )
     return row
 
