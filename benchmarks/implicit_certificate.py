@@ -164,7 +164,7 @@ def markdown(entries: list[dict], meta: dict) -> str:
     for e in entries:
         source = references.get(e["id"].split("/")[0], {})
         ref = source.get("reference_cost")
-        head = f"| {e['id']} | {e['note']} | {e['horizon']} | "
+        head = f"| {e['id']} | {e['note'].replace('|', '\\|')} | {e['horizon']} | "
         if "lower_bound" not in e:
             lines.append(head + f"– | – | {e['status']} | | | | | | | | {_num(e.get('time'), '.1f')} | {e.get('message', '')[:80]} |")
             continue
