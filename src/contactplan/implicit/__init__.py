@@ -7,14 +7,19 @@ equalities; the whole trajectory is one QCQP, relaxed to one SDP by the shared l
 
 Modules, one job each:
 
-* :mod:`~contactplan.implicit.system` -- bodies, fingers, contact pairs, costs, tasks
-  (dataclasses with validation, JSON round trip);
+* :mod:`~contactplan.implicit.system` -- bodies, point fingers, contact pairs, costs, tasks
+  (dataclasses with validation); :mod:`~contactplan.implicit.link` -- the one-link finger;
+  :mod:`~contactplan.implicit.task_io` -- their JSON round trip;
+* :mod:`~contactplan.implicit.bounds` -- heading and joint arcs implied by the step limits;
 * :mod:`~contactplan.implicit.complementarity` -- contact → linear inequalities +
   quadratic equalities;
 * :mod:`~contactplan.implicit.transcription` -- the whole-trajectory QCQP, variables
   grouped per knot for band sparsity;
-* :mod:`~contactplan.implicit.tasks` -- push, flipup, flipup-in-place, two-finger, push-1d;
+* :mod:`~contactplan.implicit.tasks` -- push, flipup, flipup-in-place, two-finger, push-1d,
+  push-link;
 * :mod:`~contactplan.implicit.planner` -- relax, solve, round; :class:`ImplicitResult`;
+* :mod:`~contactplan.implicit.reference` -- best of local solves from random starts (splits
+  a gap into the bound's and the rounding's part);
 * :mod:`~contactplan.implicit.plan_io` / :mod:`~contactplan.implicit.checker` -- plan
   files and their independent checker;
 * :mod:`contactplan.cli.implicit` (above this package) -- the ``contactplan implicit`` subcommand.
@@ -46,9 +51,9 @@ from contactplan.implicit.system import (
     FingerTarget,
     TableContact,
     Task,
-    task_from_dict,
-    task_to_dict,
 )
+from contactplan.implicit.link import LinkFinger
+from contactplan.implicit.task_io import task_from_dict, task_to_dict
 from contactplan.implicit.tasks import TASKS, make_task
 
 __all__ = [
@@ -60,6 +65,7 @@ __all__ = [
     "FingerContact",
     "FingerTarget",
     "ImplicitResult",
+    "LinkFinger",
     "PlannerOptions",
     "RelaxedSolution",
     "TableContact",

@@ -9,8 +9,9 @@
    are the read-back point.
 3. Round from ξ:
    * ``"nlp"``: a local NLP on the original complementarity QCQP warm-started at ξ
-     (SNOPT directly, SNOPT along a complementarity homotopy, IPOPT; the best feasible
-     result is kept);
+     (SNOPT directly, SNOPT along a complementarity homotopy, IPOPT), the fixed-pattern
+     problem below from ξ, and SNOPT along the homotopy from a few samples ξ + σ ⊙ z with
+     the relaxation's spread σ; the best feasible result is kept;
    * ``"pattern"``: read the complementarity pattern from ξ (in each pair the smaller
      factor is set to zero), replace the products by those linear equalities and solve
      the remaining (still bilinear) problem with the same NLP solvers from ξ.
@@ -29,11 +30,11 @@ from typing import Literal, Mapping
 
 import numpy as np
 
-from contactplan.errors import InputError, SolverError
+from contactplan.errors import InfeasibleProblemError, InputError, SolverError
 from contactplan.implicit.complementarity import Pattern
 from contactplan.implicit.system import Task
 from contactplan.implicit.trajectory import Mode, Trajectory
-from contactplan.implicit.transcription import Transcription, build_transcription
+from contactplan.implicit.transcription import Tightening, Transcription, build_transcription
 from contactplan.relax import (
     RelaxationOptions,
     SolverChoice,
@@ -73,16 +74,26 @@ class PlannerOptions:
         solver: conic solver for the SDP.
         rounding: ``"nlp"`` or ``"pattern"``.
         nlp_solver: the local solver tried first (the other one is the fallback).
+        rounding_samples: further ``"nlp"`` rounding starts drawn around ξ with the
+            relaxation's spread (:func:`round_from_samples`);
+            the cheapest feasible plan of all starts is kept.
+        tightening: redundant rows and bounds written into the QCQP for its relaxation
+            (:class:`~contactplan.implicit.transcription.Tightening`; none changes the
+            feasible set, so the bound stays a bound of the same problem).
     """
 
     relaxation: RelaxationOptions = RelaxationOptions()
+    tightening: Tightening = Tightening()
     solver: SolverChoice = DEFAULT_SOLVER
     rounding: Rounding = "nlp"
     nlp_solver: NlpSolverName = "snopt"
+    rounding_samples: int = 4
 
     def __post_init__(self) -> None:
         if self.rounding not in ("nlp", "pattern"):
             raise InputError(f"PlannerOptions.rounding must be 'nlp' or 'pattern'; got {self.rounding!r}.")
+        if isinstance(self.rounding_samples, bool) or not isinstance(self.rounding_samples, int) or self.rounding_samples < 0:
+            raise InputError(f"PlannerOptions.rounding_samples must be an integer ≥ 0; got {self.rounding_samples!r}.")
         if self.nlp_solver not in ("snopt", "ipopt"):
             raise InputError(f"PlannerOptions.nlp_solver must be 'snopt' or 'ipopt'; got {self.nlp_solver!r}.")
 
@@ -170,7 +181,8 @@ def _nlp_solver(name: NlpSolverName):
     return solver if solver.available() and solver.enabled() else None
 
 
-def _solve_local(prog, guess: np.ndarray, name: NlpSolverName):
+def solve_local(prog, guess: np.ndarray, name: NlpSolverName):
+    """One local solve of ``prog`` from ``guess``: (result or ``None``, a status note)."""
     solver = _nlp_solver(name)
     if solver is None:
         return None, f"{name}: not available"
@@ -200,10 +212,10 @@ def solve_nlp(
     """
     exact = build(0.0)
     second: NlpSolverName = "ipopt" if first == "snopt" else "snopt"
-    attempts = [(first, lambda: _solve_local(exact.prog, guess, first))]
+    attempts = [(first, lambda: solve_local(exact.prog, guess, first))]
     if homotopy:
-        attempts.append((f"{first} (homotopy)", lambda: _homotopy(build, exact, guess, first)))
-    attempts.append((second, lambda: _solve_local(exact.prog, guess, second)))
+        attempts.append((f"{first} (homotopy)", lambda: solve_homotopy(build, exact, guess, first)))
+    attempts.append((second, lambda: solve_local(exact.prog, guess, second)))
     best, label_of_best, failures = None, "", []
     for label, attempt in attempts:
         result, note = attempt()
@@ -222,15 +234,17 @@ def solve_nlp(
     )
 
 
-def _homotopy(build, exact: Transcription, guess: np.ndarray, name: NlpSolverName):
-    """Solve f·g ≤ ε for decreasing ε, each warm-started at the last, then ε = 0."""
+def solve_homotopy(build, exact: Transcription, guess: np.ndarray, name: NlpSolverName):
+    """Solve f·g ≤ ε for ε in :data:`HOMOTOPY`, each warm-started at the last, then ε = 0.
+
+    Returns (result or ``None``, a note naming the stage that failed)."""
     start = guess
     for tolerance in HOMOTOPY:
-        result, note = _solve_local(build(tolerance).prog, start, name)
+        result, note = solve_local(build(tolerance).prog, start, name)
         if result is None or not result.is_success():
             return None, f"{note} at ε = {tolerance:g}"
         start = result.get_x_val()
-    result, note = _solve_local(exact.prog, start, name)
+    result, note = solve_local(exact.prog, start, name)
     return result, f"{note} after the homotopy"
 
 
@@ -256,6 +270,7 @@ class RelaxedSolution:
         transcription: the QCQP.
         lower_bound: optimal value of the SDP.
         guess: read-back point ξ (first moments), ordered as the QCQP's variables.
+        spread: the relaxation's standard deviation of each variable, √(E[y_i²] − ξ_i²).
         tightness: eigenvalue ratios and quadratic-equality violations at ξ.
         times: seconds of build, relax and sdp.
         sdp_status: the conic solver's status.
@@ -271,6 +286,33 @@ class RelaxedSolution:
     times: Mapping[str, float]
     sdp_status: str
     problem_size: Mapping[str, int]
+    spread: np.ndarray | None = None
+
+
+CLARABEL_RETRIES = (
+    # push with a heading limit of ±0.1 rad: NumericalError at 1e-7 (and with the two below),
+    # solved with 1e-6 and tolerances 1e-5
+    ("static regularization 1e-6", (("static_regularization_constant", 1e-6), ("tol_gap_abs", 1e-5),
+                                    ("tol_gap_rel", 1e-5), ("tol_feas", 1e-5), ("tol_ktratio", 1e-5))),
+    ("iterative refinement", (("iterative_refinement_enable", 1),)),
+    ("no equilibration", (("iterative_refinement_enable", 1), ("equilibrate_enable", 0))),
+)
+"""Clarabel settings tried in order after a numerical failure (not after infeasibility)."""
+
+
+def _solve_sdp(program, choice: SolverChoice, what: str):
+    """:func:`solve_convex`, retried with :data:`CLARABEL_RETRIES` when Clarabel fails numerically."""
+    retries = CLARABEL_RETRIES if choice.name == "clarabel" else ()
+    for label, settings in retries:
+        try:
+            return solve_convex(program, choice, what=what)
+        except InfeasibleProblemError:
+            raise
+        except SolverError as exc:
+            log.info("%s: %s; retrying with %s", what, exc, label)
+            for key, value in settings:
+                choice = choice.with_option(key, value)
+    return solve_convex(program, choice, what=what)
 
 
 def solve_relaxation(task: Task, options: PlannerOptions = PlannerOptions()) -> RelaxedSolution:
@@ -282,7 +324,7 @@ def solve_relaxation(task: Task, options: PlannerOptions = PlannerOptions()) -> 
     """
     start = time.perf_counter()
     times: dict[str, float] = {}
-    transcription = build_transcription(task)
+    transcription = build_transcription(task, tightening=options.tightening)
     times["build"] = time.perf_counter() - start
     log.info("%s: QCQP with %d variables, %d complementarity pairs, %d knots", task.name,
              transcription.prog.num_vars(), len(transcription.pairs), task.horizon)
@@ -295,7 +337,7 @@ def solve_relaxation(task: Task, options: PlannerOptions = PlannerOptions()) -> 
              max(len(b) for b in relaxation.moment_blocks), relaxation.num_variables)
 
     tick = time.perf_counter()
-    sdp = solve_convex(relaxation.program, options.solver, what=f"{options.relaxation.variant} relaxation of {task.name}")
+    sdp = _solve_sdp(relaxation.program, options.solver, f"{options.relaxation.variant} relaxation of {task.name}")
     times["sdp"] = time.perf_counter() - tick
     lower_bound = float(sdp.get_optimal_cost())
     tightness = Tightness(
@@ -304,9 +346,14 @@ def solve_relaxation(task: Task, options: PlannerOptions = PlannerOptions()) -> 
     )
     log.info("%s: lower bound %.6g in %.2f s, max λ₂/λ₁ %.3g", task.name, lower_bound, times["sdp"],
              tightness.max_eigenvalue_ratio)
-    guess = np.asarray(sdp.GetSolution(transcription.prog.decision_variables()), dtype=float)
+    variables = transcription.prog.decision_variables()
+    guess = np.asarray(sdp.GetSolution(variables), dtype=float)
     guess.flags.writeable = False
+    second = np.array([float(sdp.GetSolution(relaxation.second_moment(v, v))) for v in variables])
+    spread = np.sqrt(np.maximum(second - guess ** 2, 0.0))
+    spread.flags.writeable = False
     return RelaxedSolution(
+        spread=spread,
         task=task,
         options=options,
         transcription=transcription,
@@ -328,13 +375,27 @@ def round_solution(relaxed: RelaxedSolution) -> ImplicitResult:
     task, options, transcription, guess = relaxed.task, relaxed.options, relaxed.transcription, relaxed.guess
     tick = time.perf_counter()
     if options.rounding == "nlp":
-        rounded, final, nlp_name = solve_nlp(
-            lambda eps: transcription if eps == 0.0 else build_transcription(task, complementarity_tolerance=eps),
-            guess, options.nlp_solver)
+        built = {0.0: transcription}
+
+        def build(eps: float) -> Transcription:
+            if eps not in built:
+                built[eps] = build_transcription(task, complementarity_tolerance=eps, tightening=options.tightening)
+            return built[eps]
+
+        try:
+            rounded, final, nlp_name = solve_nlp(build, guess, options.nlp_solver)
+        except SolverError:
+            rounded, final, nlp_name = None, transcription, ""
+        rounded, nlp_name = _better(rounded, nlp_name, *_round_pattern(relaxed))
+        rounded, nlp_name = round_from_samples(build, relaxed, rounded, nlp_name, options.rounding_samples)
+        if rounded is None:
+            raise SolverError(f"the rounding NLP found no feasible plan of {task.name} from the relaxation's point "
+                              f"or {options.rounding_samples} samples around it; try --rounding pattern, a stronger "
+                              "relaxation or a longer horizon", solver="snopt/ipopt", status="infeasible")
     else:
         pattern = read_pattern(transcription, guess)
         rounded, final, nlp_name = solve_nlp(
-            lambda eps: build_transcription(task, pattern), guess, options.nlp_solver,
+            lambda eps: build_transcription(task, pattern, tightening=options.tightening), guess, options.nlp_solver,
             what="fixed-pattern problem", homotopy=False)
     times = dict(relaxed.times)
     times["round"] = time.perf_counter() - tick
@@ -360,6 +421,46 @@ def round_solution(relaxed: RelaxedSolution) -> ImplicitResult:
         statuses={"sdp": relaxed.sdp_status, "rounding": nlp_name},
         problem_size=relaxed.problem_size,
     )
+
+
+def _better(best, label: str, other, other_label: str):
+    """The cheaper feasible one of two local results (either may be ``None``)."""
+    if other is not None and (best is None or other.get_optimal_cost() < best.get_optimal_cost() - 1e-9):
+        return other, other_label
+    return best, label
+
+
+def _round_pattern(relaxed: RelaxedSolution):
+    """The fixed-pattern problem (:func:`read_pattern` at ξ) solved from ξ: (result or
+    ``None``, label). Its plans satisfy every complementarity constraint, so they are
+    plans of the task; on the θ-held push (N = 10) it reached 0.8877 where the direct
+    and homotopy solves from ξ stopped at 1.03."""
+    task, options = relaxed.task, relaxed.options
+    pattern = read_pattern(relaxed.transcription, relaxed.guess)
+    try:
+        result, _, name = solve_nlp(lambda eps: build_transcription(task, pattern, tightening=options.tightening),
+                                    relaxed.guess, options.nlp_solver, what="fixed-pattern problem", homotopy=False)
+    except SolverError:
+        return None, ""
+    return result, f"{name} (fixed pattern)"
+
+
+def round_from_samples(build, relaxed: RelaxedSolution, best, label: str, samples: int):
+    """The cheaper of ``best`` (a local solution from ξ, or ``None``) and SNOPT along the
+    complementarity homotopy from ``samples`` points ξ + σ ⊙ z, z ~ N(0, I) (σ the
+    relaxation's spread, seed 0): the relaxation's second moments say how far each
+    variable ranges, which a start from ξ alone ignores. Returns (result, label)."""
+    if not samples or relaxed.spread is None:
+        return best, label
+    rng = np.random.default_rng(0)
+    exact = build(0.0)
+    for index in range(samples):
+        start = relaxed.guess + relaxed.spread * rng.standard_normal(relaxed.guess.shape)
+        result, _ = solve_homotopy(build, exact, start, "snopt")
+        if result is not None and result.is_success() and (
+                best is None or result.get_optimal_cost() < best.get_optimal_cost() - 1e-9):
+            best, label = result, f"snopt (homotopy, sample {index + 1})"
+    return best, label
 
 
 def plan(task: Task, options: PlannerOptions = PlannerOptions()) -> ImplicitResult:

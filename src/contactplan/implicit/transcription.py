@@ -31,7 +31,7 @@ of two consecutive knots: the band-sparse relaxation uses those pairs as PSD blo
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -46,66 +46,12 @@ from contactplan.implicit.complementarity import (
     friction_pairs,
     normal_pairs,
 )
+from contactplan.implicit.bounds import heading_arcs, joint_arcs
+from contactplan.implicit.link import LinkFinger
 from contactplan.implicit.system import FACE_NORMALS, CORNERS, FingerContact, TableContact, Task
+from contactplan.implicit.knots import BodyKnot, ContactKnot, Knot, dot as _dot, pose_xy
+from contactplan.implicit.linearize import Linearizer, Tightening
 from contactplan.implicit.trajectory import ContactTrajectory, Trajectory
-
-
-def _dot(a, b):
-    """aᵀb for two 2-vectors (plain arithmetic: safe for symbolic entries)."""
-    return a[0] * b[0] + a[1] * b[1]
-
-
-@dataclass
-class BodyKnot:
-    """Symbolic pose of one box at one knot (non-dimensional)."""
-
-    x: object
-    y: object
-    c: object
-    s: object
-
-    def rotate(self, v) -> np.ndarray:
-        """R(c, s) v."""
-        return np.array([self.c * v[0] - self.s * v[1], self.s * v[0] + self.c * v[1]], dtype=object)
-
-    def point(self, r) -> np.ndarray:
-        """p_WB + R r for a body-frame point r."""
-        rx, ry = self.rotate(r)
-        return np.array([self.x + rx, self.y + ry], dtype=object)
-
-
-@dataclass
-class ContactKnot:
-    """Symbolic quantities of one contact at one knot (non-dimensional)."""
-
-    lambda_n: object
-    lambda_f: np.ndarray
-    gamma: object
-    phi: object
-    v_rel: object
-    force_W: np.ndarray
-    torque: object
-    point_W: np.ndarray
-
-    @property
-    def lambda_t(self):
-        return self.lambda_f[0] - self.lambda_f[1]
-
-
-@dataclass
-class Knot:
-    """Everything at knot k.
-
-    ``variables`` are its decision variables; ``interface`` the subset that constraints
-    or costs coupling it with knot k+1 use (poses, finger positions).
-    """
-
-    bodies: dict[str, BodyKnot] = field(default_factory=dict)
-    fingers: dict[str, np.ndarray] = field(default_factory=dict)
-    finger_in_body: dict[str, np.ndarray] = field(default_factory=dict)
-    contacts: dict[str, ContactKnot] = field(default_factory=dict)
-    variables: list = field(default_factory=list)
-    interface: list = field(default_factory=list)
 
 
 @dataclass
@@ -190,13 +136,17 @@ class Transcription:
                           fingers=fingers, contacts=tuple(contacts))
 
 
-class _Builder:
+class _Builder(Linearizer):
     """Writes the QCQP of one task (one method per family of constraints)."""
 
-    def __init__(self, task: Task, pattern: Pattern | None, tolerance: float) -> None:
+    def __init__(self, task: Task, pattern: Pattern | None, tolerance: float,
+                 tightening: Tightening = Tightening()) -> None:
         from pydrake.solvers import MathematicalProgram
 
         self.task = task
+        self.tightening = tightening
+        self.arcs = {b.name: heading_arcs(task, b) for b in task.bodies}
+        self.joints = {f.name: joint_arcs(task, f) for f in task.fingers if isinstance(f, LinkFinger)}
         self.pattern = pattern
         self.tolerance = tolerance
         self.prog = MathematicalProgram()
@@ -241,11 +191,11 @@ class _Builder:
                 knot.bodies[body.name] = start
                 continue
             pose = BodyKnot(self.variable(knot, f"{body.name}.x[{k}]", x_min, x_max, True), start.y, start.c, start.s)
-            if body.motion == "planar":
+            if body.motion != "slide_x":
                 pose.y = self.variable(knot, f"{body.name}.y[{k}]", 0.0, y_max, True)
-                pose.c = self.variable(knot, f"{body.name}.c[{k}]", -1.0, 1.0, True)
-                pose.s = self.variable(knot, f"{body.name}.s[{k}]", -1.0, 1.0, True)
-                add_equality(self.prog, pose.c * pose.c + pose.s * pose.s - 1.0, "so2")
+            if body.motion == "planar":
+                pose.c, pose.s = self.unit_vector(knot, f"{body.name}", k, self.arcs[body.name][k])
+            if body.motion != "slide_x":
                 touching = {c.point if isinstance(c.point, str) else None
                             for c in self.task.contacts if isinstance(c, TableContact) and c.body == body.name}
                 for corner in CORNERS:
@@ -254,12 +204,37 @@ class _Builder:
                         add_nonnegative(self.prog, height, f"{body.name} corner {corner} above the table at knot {k}")
             knot.bodies[body.name] = pose
 
+    def unit_vector(self, knot: Knot, name: str, k: int, arc) -> tuple:
+        """(c, s) = (cos, sin) of an angle on ``arc`` at knot k: c² + s² = 1 ("so2") and, with
+        ``heading_arcs``, the arc's box as bounds and its chord's half-plane as a row."""
+        use = self.tightening.heading_arcs and arc.restricts
+        c_range, s_range = (arc.cos_range(), arc.sin_range()) if use else ((-1.0, 1.0), (-1.0, 1.0))
+        c = self.variable(knot, f"{name}.c[{k}]", *c_range, True)
+        s = self.variable(knot, f"{name}.s[{k}]", *s_range, True)
+        add_equality(self.prog, c * c + s * s - 1.0, "so2")
+        if use:
+            add_nonnegative(self.prog, math.cos(arc.middle) * c + math.sin(arc.middle) * s - math.cos(arc.half_width),
+                            f"{name} arc at knot {k}")
+        return c, s
+
     def add_fingers(self, knot: Knot, k: int) -> None:
         from pydrake.symbolic import Expression
 
         x_min, x_max, y_max = (v / self.length for v in self.task.workspace)
         for finger in self.task.fingers:
             px, py = (Expression(v / self.length) for v in finger.position)
+            if isinstance(finger, LinkFinger):
+                c, s = (math.cos(finger.angle), math.sin(finger.angle))
+                if k > 0:
+                    c, s = self.unit_vector(knot, finger.name, k, self.joints[finger.name][k])
+                knot.joints[finger.name] = (c, s)
+                l = finger.length / self.length
+                px, py = finger.base[0] / self.length + l * c, finger.base[1] / self.length + l * s
+                if k > 0:
+                    add_constraint(self.prog, px, x_min, x_max, f"{finger.name} tip in the workspace at knot {k}")
+                    add_constraint(self.prog, py, 0.0, y_max, f"{finger.name} tip above the table at knot {k}")
+                knot.fingers[finger.name] = np.array([as_expression(px), as_expression(py)], dtype=object)
+                continue
             if k > 0:
                 px = self.variable(knot, f"{finger.name}.x[{k}]", x_min, x_max, True)
                 if finger.motion == "planar":
@@ -277,7 +252,7 @@ class _Builder:
                 geometry = self.finger_geometry(knot, k, contact, span)
                 gamma_max = 2.0 * body.face_half_length(contact.face) / self.length
             else:
-                geometry = self.table_geometry(pose, k, contact)
+                geometry = self.table_geometry(knot, pose, k, contact)
                 r = np.array(body.point(contact.point)) / self.length
                 gamma_max = task.max_body_step / self.length + math.sqrt(2.0) * self.chord * float(np.linalg.norm(r))
             phi, v_rel, to_world, arm_torque, point_W = geometry
@@ -307,14 +282,17 @@ class _Builder:
         n_B = FACE_NORMALS[contact.face]
         t_B = (n_B[1], -n_B[0])
         d = body.face_offset(contact.face) / self.length
-        if k == 0 or body.motion == "slide_x":
+        if k == 0 or body.motion != "planar":
             dx, dy = p_WF[0] - pose.x, p_WF[1] - pose.y
             p_BF = np.array([pose.c * dx + pose.s * dy, -pose.s * dx + pose.c * dy], dtype=object)
         else:
-            p_BF = np.array([self.variable(knot, f"{contact.finger}.in_{body.name}.{axis}[{k}]", -span, span, True)
-                             for axis in "xy"], dtype=object)
-            for finger_axis, body_axis in zip(p_WF, pose.point(p_BF)):
-                add_equality(self.prog, finger_axis - body_axis, "rotation")
+            # p_BF = n_B (d + φ) + t_B τ with 0 ≤ φ ≤ span and |τ| ≤ half the face
+            half = body.face_half_length(contact.face) / self.length
+            ranges = [sorted((n_B[i] * d, n_B[i] * (d + span))) for i in range(2)]
+            ranges = [(lo - abs(t_B[i]) * half, hi + abs(t_B[i]) * half) for i, (lo, hi) in enumerate(ranges)]
+            p_BF = np.array([self.variable(knot, f"{contact.finger}.in_{body.name}.{axis}[{k}]", lo, hi, True)
+                             for axis, (lo, hi) in zip("xy", ranges)], dtype=object)
+            self.add_link(knot, k, contact, pose, p_WF, p_BF, math.hypot(d + span, half))
         knot.finger_in_body[contact.name] = p_BF
         phi = _dot(n_B, p_BF) - d
         tau = _dot(t_B, p_BF)
@@ -327,15 +305,31 @@ class _Builder:
         else:
             v_rel = 0.0
 
+        norm = self.task.max_force * math.hypot(1.0, contact.friction)
+
         def to_world(lam_n, lam_t):
-            return pose.rotate([-n_B[i] * lam_n + t_B[i] * lam_t for i in range(2)])
+            # ‖F_B‖ ≤ √(1 + μ²) λ_n inside the friction cone
+            return self.rotated(knot, k, body.name, pose, [-n_B[i] * lam_n + t_B[i] * lam_t for i in range(2)],
+                                norm, f"{contact.name}.force_W", math.hypot(1.0, contact.friction) * lam_n)
 
         def arm_torque(lam_n, lam_t):
             return -(d * lam_t + tau * lam_n)
 
         return phi, v_rel, to_world, arm_torque, p_WF
 
-    def table_geometry(self, pose: BodyKnot, k: int, contact: TableContact):
+    def add_link(self, knot: Knot, k: int, contact: FingerContact, pose: BodyKnot, p_WF, p_BF, reach: float) -> None:
+        """p_WF = p_WB + R p_BF (:meth:`rotated`; ``reach`` bounds ‖p_BF‖)."""
+        body = self.task.body(contact.body)
+        n_B = FACE_NORMALS[contact.face]
+        # ‖p_BF‖ ≤ |n_Bᵀ p_BF| + |t_Bᵀ p_BF| ≤ n_Bᵀ p_BF + half the face (in front of the face)
+        bound = _dot(n_B, p_BF) + body.face_half_length(contact.face) / self.length
+        arm = self.rotated(knot, k, contact.body, pose, p_BF, reach, f"{contact.finger}.link_{contact.body}",
+                           bound, True)
+        for i in range(2):
+            family = "link" if self.linearized(knot, k, contact.body) else "rotation"
+            add_equality(self.prog, p_WF[i] - pose_xy(pose)[i] - arm[i], family)
+
+    def table_geometry(self, knot: Knot, pose: BodyKnot, k: int, contact: TableContact):
         """φ, v_rel, force map, torque map and contact point of a body point on the table."""
         body = self.task.body(contact.body)
         r = np.array(body.point(contact.point)) / self.length
@@ -350,7 +344,15 @@ class _Builder:
             return np.array([lam_t, lam_n], dtype=object)
 
         def arm_torque(lam_n, lam_t):
-            return arm[0] * lam_n - arm[1] * lam_t
+            exact = arm[0] * lam_n - arm[1] * lam_t
+            if body.motion != "planar" or not self.linearized(knot, k, body.name):
+                return exact
+            arc = self.arcs[body.name][k]
+            middle = BodyKnot(0.0, 0.0, math.cos(arc.middle), math.sin(arc.middle)).rotate(r)
+            # |((R − R̄) r) × λ_W| ≤ κ ‖r‖ ‖λ_W‖ ≤ κ ‖r‖ √(1 + μ²) λ_n
+            scale = self.kappa(body.name, k) * float(np.linalg.norm(r)) * math.hypot(1.0, contact.friction)
+            return self.correction(knot, k, f"{contact.name}.torque", exact, middle[0] * lam_n - middle[1] * lam_t,
+                                   scale * self.task.max_force, scale * lam_n)
 
         return point[1], v_rel, to_world, arm_torque, point
 
@@ -362,7 +364,7 @@ class _Builder:
             fy = sum(c.force_W[1] for c in acting) - weight
             add_equality(self.prog, fx, "rotation")
             add_equality(self.prog, fy, "rotation")
-            if body.motion == "planar":
+            if body.motion != "slide_x":
                 add_equality(self.prog, sum(c.torque for c in acting), "torque")
 
     def add_steps(self, k: int) -> None:
@@ -372,13 +374,21 @@ class _Builder:
         for body in self.task.bodies:
             a, b = now.bodies[body.name], before.bodies[body.name]
             self.bound(a.x - b.x, step, f"{body.name} step x at knot {k}")
-            if body.motion == "planar":
+            if body.motion != "slide_x":
                 self.bound(a.y - b.y, step, f"{body.name} step y at knot {k}")
+            if body.motion == "planar":
                 self.bound(a.c - b.c, self.chord, f"{body.name} step cos at knot {k}")
                 self.bound(a.s - b.s, self.chord, f"{body.name} step sin at knot {k}")
                 add_constraint(self.prog, a.c * b.c + a.s * b.s, math.cos(self.task.max_rotation_step), np.inf,
                                "rotation step")
         for finger in self.task.fingers:
+            if isinstance(finger, LinkFinger):
+                (c, s), (c0, s0) = now.joints[finger.name], before.joints[finger.name]
+                chord = 2.0 * math.sin(0.5 * finger.max_joint_step)
+                self.bound(c - c0, chord, f"{finger.name} joint step cos at knot {k}")
+                self.bound(s - s0, chord, f"{finger.name} joint step sin at knot {k}")
+                add_constraint(self.prog, c * c0 + s * s0, math.cos(finger.max_joint_step), np.inf, "joint step")
+                continue
             delta = [a - b for a, b in zip(now.fingers[finger.name], before.fingers[finger.name])]
             for axis, d in zip("xy", delta):
                 self.bound(d, finger.max_step / self.length, f"{finger.name} step {axis} at knot {k}")
@@ -427,7 +437,8 @@ class _Builder:
 
 
 def build_transcription(
-    task: Task, pattern: Pattern | None = None, complementarity_tolerance: float = 0.0
+    task: Task, pattern: Pattern | None = None, complementarity_tolerance: float = 0.0,
+    tightening: Tightening = Tightening(),
 ) -> Transcription:
     """The QCQP of ``task``.
 
@@ -440,4 +451,4 @@ def build_transcription(
     Programs built from the same task declare their variables in the same order, so a
     solution vector of one is a warm start for another.
     """
-    return _Builder(task, pattern, complementarity_tolerance).build()
+    return _Builder(task, pattern, complementarity_tolerance, tightening).build()
