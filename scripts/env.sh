@@ -3,8 +3,9 @@
 #
 # The interpreter is the one scripts/find_python.sh finds ($PYTHON, python3.13/3.12/3 on
 # PATH, or a pyenv version >= 3.12 in ~/.pyenv/versions). The first install fills about
-# 620 MB (drake and its solvers, scipy, numpy, matplotlib, the 80 MB ffmpeg of imageio-ffmpeg);
-# pip shows its progress. Source this file or run it; it exports VENV.
+# 1.3 GB: contactplan's own dependencies ~620 MB (drake and its solvers, scipy, numpy,
+# matplotlib, the 80 MB ffmpeg of imageio-ffmpeg), the test extras the rest (zarr, pyarrow,
+# PyAV, Ray); pip shows its progress. Source this file or run it; it exports VENV.
 set -euo pipefail
 
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -22,7 +23,7 @@ if ! venv_ok; then
 fi
 stamp="$VENV/.contactplan-installed"
 if [ ! -f "$stamp" ] || [ "$ROOT/pyproject.toml" -nt "$stamp" ]; then
-  echo "[contactplan] installing contactplan[$EXTRAS] and its dependencies into $VENV (first time only: ~620 MB)"
+  echo "[contactplan] installing contactplan[$EXTRAS] and its dependencies into $VENV (first time only: ~1.3 GB)"
   "$VENV/bin/python" -m pip install --quiet --upgrade pip
   "$VENV/bin/python" -m pip install --progress-bar on -e "$ROOT[$EXTRAS]"
   touch "$stamp"

@@ -232,6 +232,14 @@ def run_in_child(fn: Callable, *args, label: str = "", stages: bool = True) -> C
     return ChildRun(outcome["value"], outcome["peak_kb"] / 1024.0, time.perf_counter() - started)
 
 
+def with_iterative_refinement(config):
+    """``config`` (a :class:`~contactplan.pushing.config.PushingConfig`) with Clarabel's
+    iterative refinement switched on explicitly (it is on in the defaults already)."""
+    from dataclasses import replace
+
+    return replace(config, solver=config.solver.with_option("iterative_refinement_enable", 1))
+
+
 def plan_document(problem) -> dict:
     """The plan document of ``PushingPlanner().plan(problem)``."""
     from contactplan.pushing.planner import PushingPlanner

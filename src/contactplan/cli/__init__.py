@@ -1,4 +1,5 @@
-"""The ``contactplan`` command line: ``push``, ``implicit``, ``check``, ``simulate``, ``doctor``.
+"""The ``contactplan`` command line: ``push``, ``implicit``, ``check``, ``simulate``, ``generate``,
+``dataset``, ``doctor``.
 
 Exit codes (:data:`EXIT_CODES`): 0 success; 1 the planner or the simulator failed (a solver
 failure, a crashed solver process, an internal error; for ``check``: a plan with
@@ -24,12 +25,15 @@ import threading
 from contextlib import contextmanager
 
 from contactplan import isolation, logs
-from contactplan.cli import check, doctor, implicit, push, simulate
+from contactplan.cli import check, dataset, doctor, generate, implicit, push, simulate
 from contactplan.errors import ContactPlanError, InfeasibleProblemError, InputError
 
 log = logging.getLogger("contactplan.cli")
 
-COMMANDS = {"push": push, "check": check, "simulate": simulate, "implicit": implicit, "doctor": doctor}
+COMMANDS = {
+    "push": push, "check": check, "simulate": simulate, "implicit": implicit, "generate": generate, "dataset": dataset,
+    "doctor": doctor,
+}
 """Subcommand name -> module with ``add_parser(subparsers)`` and ``run(args) -> exit code``."""
 
 EXIT_OK, EXIT_FAILED, EXIT_INPUT, EXIT_SIGINT, EXIT_SIGTERM = 0, 1, 2, 130, 143

@@ -52,6 +52,12 @@ def _box_outline(body: Mapping[str, Any], pose: Mapping[str, float]) -> np.ndarr
     return corners @ np.array([[c, s], [-s, c]]) + np.array([pose["x"], pose["y"]])
 
 
+def _link_base(plan: Mapping[str, Any], finger: str) -> tuple[float, float] | None:
+    """The joint position of a link finger (``"type": "link"``), ``None`` for a point finger."""
+    spec = next((f for f in plan["task"]["fingers"] if f["name"] == finger), {})
+    return tuple(spec["base"]) if spec.get("type") == "link" else None
+
+
 def _force_vectors(plan: Mapping[str, Any], step: Mapping[str, Any]) -> list[tuple[np.ndarray, np.ndarray]]:
     """(contact point, force on the box in W) of every contact at one knot (the plan lists
     a knot's contacts in the order of the task's contacts)."""
@@ -77,6 +83,7 @@ def _limits(plan: Mapping[str, Any]) -> tuple[tuple[float, float], tuple[float, 
         for name, pose in step["bodies"].items():
             points.extend(_box_outline(bodies[name], pose))
         points.extend(np.array(p) for p in step["fingers"].values())
+    points.extend(np.array(f["base"]) for f in plan["task"]["fingers"] if f.get("type") == "link")
     pts = np.array(points)
     margin = 0.1 * max(np.ptp(pts[:, 0]), np.ptp(pts[:, 1]), 0.1)
     return ((pts[:, 0].min() - margin, pts[:, 0].max() + margin), (-margin, pts[:, 1].max() + margin))
@@ -117,6 +124,10 @@ def plot_forces_and_modes(plan: Mapping[str, Any], path: str | Path) -> Path:
     for finger in steps[0]["fingers"]:
         track = np.array([s["fingers"][finger] for s in steps])
         ax_scene.plot(track[:, 0], track[:, 1], "o-", ms=3, lw=1.0, label=finger)
+        base = _link_base(plan, finger)
+        if base is not None:
+            for tip in track:
+                ax_scene.plot([base[0], tip[0]], [base[1], tip[1]], "-", color="0.6", lw=0.6)
     ax_scene.set_xlim(*xlim)
     ax_scene.set_ylim(*ylim)
     ax_scene.set_aspect("equal")
@@ -186,6 +197,10 @@ def plan_frames(plan: Mapping[str, Any], fps: int = 12) -> Frames:
     ax.set_aspect("equal")
     boxes = {name: ax.add_patch(Polygon(np.zeros((4, 2)), closed=True, fc="#9ecae1", ec="#08519c", lw=1.5, animated=True))
              for name in steps[0]["bodies"]}
+    bases = {name: base for name in steps[0]["fingers"] if (base := _link_base(plan, name)) is not None}
+    for base in bases.values():
+        ax.plot(base[0], base[1], "s", color="#006d2c", ms=6)
+    links = {name: ax.plot([], [], "-", color="#31a354", lw=3, solid_capstyle="round", animated=True)[0] for name in bases}
     fingers = {name: ax.plot([], [], "o", color="#31a354", ms=7, animated=True)[0] for name in steps[0]["fingers"]}
     count = len(_force_vectors(plan, steps[0]))
     arrows = ax.quiver(np.zeros(count), np.zeros(count), np.zeros(count), np.zeros(count), color=_FORCE_COLOUR,
@@ -203,13 +218,15 @@ def plan_frames(plan: Mapping[str, Any], fps: int = 12) -> Frames:
             boxes[name].set_xy(_box_outline(bodies[name], pose)[:-1])
         for name, p in state["fingers"].items():
             fingers[name].set_data([p[0]], [p[1]])
+            if name in links:
+                links[name].set_data([bases[name][0], p[0]], [bases[name][1], p[1]])
         vectors = [(point, force) if frame == 0 and np.linalg.norm(force) > 1e-6 * weight else (point, 0 * force)
                    for point, force in _force_vectors(plan, steps[k])]
         arrows.set_offsets([point for point, _ in vectors])
         arrows.set_UVC(*np.array([force * arrow_scale for _, force in vectors]).T)
         title.set_text(f"{plan['task']['name']}   t = {steps[k]['t'] + alpha * plan['task']['time_step']:.2f} s")
         fig.canvas.restore_region(background)
-        for artist in (*boxes.values(), *fingers.values(), arrows, title):
+        for artist in (*boxes.values(), *links.values(), *fingers.values(), arrows, title):
             ax.draw_artist(artist)
         return np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
 
