@@ -3,7 +3,7 @@
 For every instance of the instance file (default: the 120 public instances) runs
 
 * the GCS planner (``PushingPlanner().plan``), and
-* the baseline (``contactplan.pushing.baseline.solve_baseline``: N knots, complementarity
+* the baseline (``contactplan.baselines.contact_implicit.solve_baseline``: N knots, complementarity
   contact, SNOPT with IPOPT fallback from a straight-line guess),
 
 each in its own worker process, re-checks both plans with the independent checker and
@@ -59,7 +59,7 @@ from runinfo import (
     source_fingerprint,
 )
 
-from contactplan.pushing.metrics import fair_cost
+from contactplan.baselines.metrics import fair_cost
 
 HERE = Path(__file__).resolve().parent
 METHODS = ("planner", "baseline")
@@ -111,7 +111,7 @@ def run_one(method: str, instance, description, knots: int, plan_dir: str | None
                          gap=plan.gap, solver=plan.stats.get("nlp_solver"))
             entry["times"] = dict(plan.stats["times"])
         else:
-            from contactplan.pushing.baseline import BaselineOptions, solve_baseline
+            from contactplan.baselines.contact_implicit import BaselineOptions, solve_baseline
 
             result = solve_baseline(problem, BaselineOptions(num_knots=knots))
             document = result.document
@@ -275,7 +275,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out-dir", type=Path, default=HERE / "results")
     parser.add_argument("--tag", default="baseline_study", help="file stem of the results")
     parser.add_argument("--no-plans", action="store_true", help="do not write the plan files")
-    parser.add_argument("--config-json", default="{}", help='PushingConfig overrides as JSON, e.g. \'{"graph_layout": "regions"}\'')
+    parser.add_argument("--config-json", default="{}", help='PushingConfig overrides as JSON, e.g. \'{"build": {"localize": "none"}}\'')
     args = parser.parse_args(argv)
     setup_run()
     logging.getLogger("drake").setLevel(logging.ERROR)
@@ -321,13 +321,13 @@ def main(argv: list[str] | None = None) -> int:
         f"so it favours the plan with more knots (baseline: {args.knots} knots; planner: 3 knots per contact, "
         "free-motion steps per region); J_len is independent of the knot count and is the headline. Ratios are "
         "over instances both methods solve. Baseline = contact-implicit trajectory optimization "
-        "(`contactplan.pushing.baseline`), SNOPT from a straight-line guess, IPOPT as fallback ('SNOPT alone' "
+        "(`contactplan.baselines.contact_implicit`), SNOPT from a straight-line guess, IPOPT as fallback ('SNOPT alone' "
         "counts the successes without the fallback).\n"
     )
     stem.with_suffix(".md").write_text(
         f"# Baseline study\n\nRun {meta['date']} on {meta['machine']}, drake {meta['drake']}, "
-        f"{args.workers} worker(s), wall time {meta['wall_time_s']:.0f} s; planner graph layout "
-        f"`{config['graph_layout']}`, overrides {overrides}.\n\nCommand: `{meta['command']}`\n\n" + drift
+        f"{args.workers} worker(s), wall time {meta['wall_time_s']:.0f} s; planner "
+        f"overrides {overrides}.\n\nCommand: `{meta['command']}`\n\n" + drift
         + table + notes
     )
     plot(entries, rows, stem.with_suffix(".png"))

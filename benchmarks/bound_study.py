@@ -18,7 +18,7 @@ Writes ``benchmarks/results/bound_study.{json,csv,md,png}``.
 Usage::
 
     python benchmarks/bound_study.py [--sliders box sugar_box triangle convex_4] [--limit 10] [--workers 2]
-        [--config-json '{"localize": ["contact_point"]}']
+        [--config-json '{"build": {"localize": "all"}}']
 """
 
 from __future__ import annotations
@@ -53,7 +53,7 @@ def losses(entry: dict) -> dict:
         "gcs_loss": (P - L) / L,
         "path_choice": (R - P) / P,
         "sdp_loss": (C - R) / R,
-        "bound_time_s": entry["times"].get("bound", float("nan")),
+        "bound_time_s": entry["times"].get("certify", entry["times"].get("bound", float("nan"))),
         "total_s": entry["times"]["total"],
         "path_count": b.get("path_count"),
     }

@@ -1,7 +1,10 @@
-"""Two planner configurations side by side on the same instances (a paired A/B benchmark).
+"""Two planner configurations, or two versions of the planner, side by side on the same
+instances (a paired A/B benchmark).
 
 Every instance is planned with configuration A and with configuration B, each run in a
-fresh worker process, the two runs of an instance queued next to each other (A first on
+fresh worker process (with ``--a-src`` / ``--b-src``, a fresh interpreter importing
+``contactplan`` from that source tree, e.g. a worktree of an older commit; the overrides are
+then in that tree's own configuration vocabulary), the two runs of an instance queued next to each other (A first on
 even instances, B first on odd ones), so that a load change on the machine hits both
 configurations alike. Every plan is re-checked from its file by the independent checker.
 Besides each configuration's per-slider table (as in ``pushing_benchmark.py``) it reports
@@ -12,9 +15,10 @@ Writes ``benchmarks/results/<tag>.{json,csv,md,png}``; plans go to ``benchmarks/
 
 Usage::
 
-    python benchmarks/compare_configs.py --b-json '{"graph_layout": "layered"}' \\
-        [--a-json '{}'] [--names tree layered] [--sliders box tee] [--limit N] \\
-        [--workers 1] [--tag compare_layered] [--instances FILE]
+    python benchmarks/compare_configs.py --b-json '{"round": {"num_paths": 15}}' \\
+        [--a-json '{}'] [--names paths5 paths15] [--sliders box tee] [--limit N] \\
+        [--workers 1] [--tag compare_paths15] [--instances FILE] [--first K]
+    python benchmarks/compare_configs.py --a-src ../base/src --b-json '{}' --names old new --tag compare_versions
 """
 
 from __future__ import annotations
@@ -36,6 +40,7 @@ from runinfo import (
     add_instance_arguments,
     config_record,
     finish,
+    gap_variable,
     planner_config,
     run_in_workers,
     run_meta,
@@ -50,22 +55,83 @@ HERE = Path(__file__).resolve().parent
 log = logging.getLogger("compare_configs")
 
 
-def run_one(name: str, overrides: dict, instance, description, out_dir: Path, rounding_threads: int) -> dict:
-    """Plan ``instance`` with configuration ``name`` (in a worker process) and check the plan."""
+def run_one(name: str, overrides: dict, instance, description, out_dir: Path, threads: int, src: str | None = None) -> dict:
+    """Plan ``instance`` with configuration ``name`` (in a worker process) and check the plan;
+    with ``src``, in a fresh interpreter that imports ``contactplan`` from that tree."""
+    if src is not None:
+        return _run_in_tree(src, name, overrides, instance, description, out_dir)
     logging.getLogger("drake").setLevel(logging.WARNING)
     from contactplan.batch import plan_instance
     from contactplan.pushing.checker import check_plan_file
 
     config = planner_config(overrides)
-    if config.rounding_threads > rounding_threads:
-        config = replace(config, rounding_threads=rounding_threads)
+    if config.threads > threads:
+        config = replace(config, threads=threads)
     folder = out_dir / name
     entry = plan_instance(instance, description, config, folder, media=False)
     if entry["success"]:
         entry["checker_violations"] = len(check_plan_file(folder / entry["plan"]))
     entry["config"] = name
     entry["source_sha1"] = source_fingerprint()
+    entry["contactplan_path"] = str(Path(__import__("contactplan").__file__).parent)
     return entry
+
+
+_TREE_WORKER = """
+import dataclasses, json, logging, sys
+from pathlib import Path
+logging.getLogger("drake").setLevel(logging.WARNING)
+request = json.loads(sys.argv[1])
+from contactplan.batch import plan_instance
+from contactplan.pushing.checker import check_plan_file
+from contactplan.pushing.config import PushingConfig
+from contactplan.pushing.instances import Instance
+
+def apply(obj, values):
+    return dataclasses.replace(obj, **{
+        k: apply(getattr(obj, k), v) if dataclasses.is_dataclass(getattr(obj, k)) and isinstance(v, dict) else v
+        for k, v in values.items()})
+
+folder = Path(request["folder"])
+entry = plan_instance(Instance(**request["instance"]), request["description"], apply(PushingConfig(), request["overrides"]), folder, False)
+if entry["success"]:
+    entry["checker_violations"] = len(check_plan_file(folder / entry["plan"]))
+import contactplan
+entry["contactplan_path"] = str(Path(contactplan.__file__).parent)
+Path(request["result"]).write_text(json.dumps(entry, default=float))
+"""
+
+
+def _run_in_tree(src: str, name: str, overrides: dict, instance, description, out_dir: Path) -> dict:
+    """:func:`run_one` in a child interpreter with ``src`` first on its path."""
+    import dataclasses
+    import subprocess
+    import tempfile
+
+    folder = out_dir / name
+    folder.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        result = Path(tmp) / "entry.json"
+        request = {"instance": dataclasses.asdict(instance), "description": description, "overrides": overrides,
+                   "folder": str(folder), "result": str(result)}
+        env = dict(os.environ, PYTHONPATH=str(Path(src).resolve()), OPENBLAS_NUM_THREADS="1")
+        child = subprocess.run([sys.executable, "-c", _TREE_WORKER, json.dumps(request)], env=env, check=False)
+        if child.returncode != 0 or not result.exists():
+            raise RuntimeError(f"the planner of {src} exited with {child.returncode}")
+        entry = json.loads(result.read_text())
+    entry["config"] = name
+    entry["source_sha1"] = _tree_fingerprint(src)
+    return entry
+
+
+def _tree_fingerprint(src: str) -> str:
+    """SHA-1 of the ``contactplan`` sources under ``src``."""
+    import hashlib
+
+    digest, root = hashlib.sha1(), Path(src) / "contactplan"
+    for path in sorted(root.rglob("*.py")):
+        digest.update(str(path.relative_to(root)).encode() + b"\0" + path.read_bytes())
+    return digest.hexdigest()
 
 
 def _valid(entry: dict | None) -> bool:
@@ -86,9 +152,11 @@ def pairs(entries: list[dict], names: tuple[str, str]) -> list[dict]:
             row[f"{name}_lower_bound"] = e["lower_bound"] if ok else None
             row[f"{name}_cost"] = e["cost"] if ok else None
             row[f"{name}_gap"] = e["gap"] if ok else None
-            row[f"{name}_total_s"] = (e.get("times") or {}).get("total") if e else None
+            row[f"{name}_gap_variable"] = gap_variable(e) if ok else None
+            for stage in ("build", "relax", "round", "refine", "total"):
+                row[f"{name}_{stage}_s"] = (e.get("times") or {}).get(stage) if e else None
         if row[f"{a}_valid"] and row[f"{b}_valid"]:
-            for q in ("lower_bound", "cost", "total_s"):
+            for q in ("lower_bound", "cost", "total_s", "build_s", "relax_s"):
                 row[f"ratio_{q}"] = row[f"{b}_{q}"] / row[f"{a}_{q}"]
         rows.append(row)
     return rows
@@ -101,7 +169,7 @@ def paired_summary(rows: list[dict], names: tuple[str, str]) -> list[dict]:
     for slider in dict.fromkeys(r["slider"] for r in rows):
         both = [r for r in rows if r["slider"] == slider and "ratio_cost" in r]
         summary = {"slider": slider, "both_valid": len(both), "instances": sum(r["slider"] == slider for r in rows)}
-        for q in ("total_s", "lower_bound", "cost"):
+        for q in ("total_s", "build_s", "relax_s", "lower_bound", "cost"):
             values = [r[f"ratio_{q}"] for r in both]
             summary[f"ratio_{q}"] = [statistics.median(values), min(values), max(values)] if values else None
         summary[f"{a}_cheaper"] = sum(r["ratio_cost"] > 1.001 for r in both)
@@ -118,12 +186,12 @@ def paired_table(summary: list[dict], names: tuple[str, str]) -> str:
         return "n/a" if v is None else f"{v[0]:.3f} ({v[1]:.3f}–{v[2]:.3f})"
 
     head = (
-        f"| slider | both valid / n | time {b} / {a}: median (min–max) | lower bound {b} / {a} "
-        f"| cost {b} / {a} | {a} cheaper | {b} cheaper |\n|---|---|---|---|---|---|---|\n"
+        f"| slider | both valid / n | time {b} / {a}: median (min–max) | build + relax time {b} / {a} | lower bound {b} / {a} "
+        f"| cost {b} / {a} | {a} cheaper | {b} cheaper |\n|---|---|---|---|---|---|---|---|\n"
     )
     return head + "\n".join(
-        f"| {r['slider']} | {r['both_valid']} / {r['instances']} | {cell(r, 'total_s')} | {cell(r, 'lower_bound')} "
-        f"| {cell(r, 'cost')} | {r[f'{a}_cheaper']} | {r[f'{b}_cheaper']} |"
+        f"| {r['slider']} | {r['both_valid']} / {r['instances']} | {cell(r, 'total_s')} | {cell(r, 'build_s')}, {cell(r, 'relax_s')} "
+        f"| {cell(r, 'lower_bound')} | {cell(r, 'cost')} | {r[f'{a}_cheaper']} | {r[f'{b}_cheaper']} |"
         for r in summary
     ) + "\n"
 
@@ -162,6 +230,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--a-json", default="{}", help="PushingConfig overrides of configuration A (JSON)")
     parser.add_argument("--b-json", required=True, help="PushingConfig overrides of configuration B (JSON)")
+    parser.add_argument("--a-src", default=None, help="run A with contactplan from this source tree (e.g. an older worktree's src)")
+    parser.add_argument("--b-src", default=None, help="run B with contactplan from this source tree")
+    parser.add_argument("--first", type=int, default=0, help="skip the first K selected instances (to run in chunks)")
+    parser.add_argument("--merge", nargs="+", type=Path, default=None, metavar="JSON",
+                        help="no runs: the tables of the entries of these result files together (chunks of one comparison)")
     parser.add_argument("--names", nargs=2, default=["A", "B"], metavar=("A", "B"), help="labels of the two configurations")
     parser.add_argument("--out-dir", type=Path, default=HERE / "results")
     parser.add_argument("--tag", default="compare", help="file stem of the results")
@@ -172,8 +245,10 @@ def main(argv: list[str] | None = None) -> int:
     if names[0] == names[1]:
         parser.error("--names must differ")
     overrides = dict(zip(names, (json.loads(args.a_json), json.loads(args.b_json))))
-    configs = {n: config_record(o) for n, o in overrides.items()}
+    sources = dict(zip(names, (args.a_src, args.b_src)))
+    configs = {n: config_record(o) if sources[n] is None else {"src": sources[n], "overrides": o} for n, o in overrides.items()}
     descriptions, instances = selected_instances(args)
+    instances = instances[args.first:]
     tasks = [(n, inst) for k, inst in enumerate(instances) for n in (names if k % 2 == 0 else names[::-1])]
     threads = max(1, (os.cpu_count() or 1) // max(1, args.workers))
     out_dir = HERE / "out" / args.tag
@@ -192,16 +267,21 @@ def main(argv: list[str] | None = None) -> int:
                  (entry.get("times") or {}).get("total", float("nan")))
 
     partial = Checkpoint(args.out_dir / f"{args.tag}.partial.jsonl")
-    jobs = [((n, inst), (n, overrides[n], inst, descriptions.get(inst.slider_name), out_dir, threads)) for n, inst in tasks]
-    entries = run_in_workers(run_one, jobs, args.workers, partial, "A/B runs", crashed, report)
+    if args.merge:
+        entries = [e for path in args.merge for e in json.loads(path.read_text())["entries"]]
+    else:
+        jobs = [((n, inst), (n, overrides[n], inst, descriptions.get(inst.slider_name), out_dir, threads, sources[n])) for n, inst in tasks]
+        entries = run_in_workers(run_one, jobs, args.workers, partial, "A/B runs", crashed, report)
     entries.sort(key=lambda e: (e["index"], e["config"]))
     rows = pairs(entries, names)
     summary = paired_summary(rows, names)
     per_config = {n: summarize([e for e in entries if e["config"] == n]) for n in names}
     meta = run_meta(argv, args.workers, started)
-    drift = source_drift(meta, entries)
-    meta.update(instances=str(args.instances), limit=args.limit, sliders=args.sliders, names=list(names),
-                config_overrides=overrides, configs=configs)
+    drifts: dict = {n: {} for n in names}
+    drift = "".join(source_drift(drifts[n], [e for e in entries if e["config"] == n]) for n in names)
+    meta["run_sources"] = {n: d["run_sources"] for n, d in drifts.items()}
+    meta.update(instances=str(args.instances), limit=args.limit, sliders=args.sliders, first=args.first, names=list(names),
+                config_overrides=overrides, configs=configs, sources=sources, merged=[str(p) for p in args.merge or []])
     args.out_dir.mkdir(parents=True, exist_ok=True)
     stem = args.out_dir / args.tag
     stem.with_suffix(".json").write_text(json.dumps(

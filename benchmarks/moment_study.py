@@ -11,7 +11,7 @@ is solved six ways:
 
 * ``mean link`` — each mode's Shor + RLT relaxation (one block per knot pair), the two
   joined by their first moments only: what the relaxed graph does without
-  ``PushingConfig.pose_moments``;
+  ``BuildOptions.pose_moments``;
 * ``pose moments`` — the same plus one block over the joint's poses, so the second moments
   of the pose agree across the joint: what ``pose_moments`` does;
 * ``sectors`` (``--sectors S``, default 3) — ``pose moments`` once per arc of the joint's
@@ -21,7 +21,7 @@ is solved six ways:
   degree-2 relaxation cannot express: it measures how much of the gap is the spread of the
   joint's heading;
 * ``localized`` — ``pose moments`` with the localizing matrices of the contact point of
-  each mode (``PushingConfig.localize``, :mod:`contactplan.relax.localizing`): moments of
+  each mode (``BuildOptions.localize``, :mod:`contactplan.relax.localizing`): moments of
   degree 3 in which the contact point and the force cannot come apart;
 * ``degree 4`` (``--degree4``, minutes per chain) — the sparse second Lasserre level on
   the same blocks: moments up to degree 4, every constraint multiplied into them

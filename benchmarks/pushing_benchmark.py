@@ -11,7 +11,7 @@ independent checker, and writes
 Usage::
 
     python benchmarks/pushing_benchmark.py [--instances FILE] [--sliders box tee]
-        [--limit N] [--workers 2] [--tag default] [--config-json '{"num_paths": 5}']
+        [--limit N] [--workers 2] [--tag default] [--config-json '{"round": {"num_paths": 5}}']
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ import statistics
 import time
 from pathlib import Path
 
-from runinfo import add_instance_arguments, planner_config, save_figure
+from runinfo import add_instance_arguments, gap_variable, planner_config, save_figure
 
 HERE = Path(__file__).resolve().parent
 
@@ -40,8 +40,9 @@ def summarize(entries: list[dict]) -> list[dict]:
     for slider in dict.fromkeys(e["slider"] for e in entries):
         group = [e for e in entries if e["slider"] == slider]
         ok = [e for e in group if e["success"]]
-        stage = {s: [e["times"][s] for e in ok] for s in ("build", "relax", "round", "total")}
+        stage = {s: [e["times"].get(s, 0.0) for e in ok] for s in ("build", "relax", "round", "refine", "total")}
         gaps = [e["gap"] for e in ok]
+        variable = [g for g in (gap_variable(e) for e in ok) if g is not None]
         rows.append(
             {
                 "slider": slider,
@@ -53,6 +54,9 @@ def summarize(entries: list[dict]) -> list[dict]:
                 "gap_median": _median(gaps),
                 "gap_mean": statistics.fmean(gaps) if gaps else float("nan"),
                 "gap_max": max(gaps, default=float("nan")),
+                "gap_variable_median": _median(variable),
+                "gap_variable_mean": statistics.fmean(variable) if variable else float("nan"),
+                "gap_variable_max": max(variable, default=float("nan")),
                 "peak_memory_max_mb": max((e.get("peak_memory_mb", 0) for e in group), default=0.0),
             }
         )
@@ -62,14 +66,15 @@ def summarize(entries: list[dict]) -> list[dict]:
 def markdown_table(rows: list[dict]) -> str:
     head = (
         "| slider | ok / n | checker ok | relax median / max (s) | round median / max (s) "
-        "| total median / max (s) | gap median / mean / max | peak RSS max (MB) |\n"
-        "|---|---|---|---|---|---|---|---|\n"
+        "| total median / max (s) | gap median / mean / max | gap without C·n: median / mean / max | peak RSS max (MB) |\n"
+        "|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = [
         f"| {r['slider']} | {r['success']} / {r['instances']} | {r['checker_ok']} "
         f"| {r['relax_median_s']:.2f} / {r['relax_max_s']:.2f} | {r['round_median_s']:.2f} / {r['round_max_s']:.2f} "
         f"| {r['total_median_s']:.2f} / {r['total_max_s']:.2f} "
         f"| {100 * r['gap_median']:.1f} % / {100 * r['gap_mean']:.1f} % / {100 * r['gap_max']:.1f} % "
+        f"| {100 * r['gap_variable_median']:.1f} % / {100 * r['gap_variable_mean']:.1f} % / {100 * r['gap_variable_max']:.1f} % "
         f"| {r['peak_memory_max_mb']:.0f} |"
         for r in rows
     ]
@@ -102,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
     add_instance_arguments(parser)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--tag", default="default")
-    parser.add_argument("--config-json", default="{}", help="PushingConfig overrides as JSON")
+    parser.add_argument("--config-json", default="{}", help='PushingConfig overrides as JSON, e.g. \'{"round": {"num_paths": 15}}\'')
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.WARNING, format="%(levelname)s %(name)s: %(message)s")
 
@@ -118,6 +123,7 @@ def main(argv: list[str] | None = None) -> int:
     for e in entries:
         if e["success"]:
             e["checker_violations"] = len(check_plan_file(out / e["plan"]))
+        e["gap_variable"] = gap_variable(e)
     rows = summarize(entries)
     results = HERE / "results"
     results.mkdir(exist_ok=True)
@@ -131,7 +137,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": "python benchmarks/pushing_benchmark.py " + " ".join(argv or __import__("sys").argv[1:]),
     }
     (results / f"pushing_{args.tag}.json").write_text(json.dumps({"meta": meta, "summary": rows, "entries": entries}, indent=1))
-    flat = ["index", "slider", "success", "lower_bound", "restriction_cost", "cost", "gap", "status", "checker_violations"]
+    flat = ["index", "slider", "success", "lower_bound", "restriction_cost", "cost", "gap", "gap_variable", "status", "checker_violations"]
     with open(results / f"pushing_{args.tag}.csv", "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(flat + ["build_s", "relax_s", "round_s", "total_s", "peak_memory_mb"])

@@ -245,7 +245,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--out-dir", type=Path, default=HERE / "results")
     parser.add_argument("--tag", default="rotation_study")
-    parser.add_argument("--config-json", default="{}", help='PushingConfig overrides as JSON, e.g. \'{"graph_layout": "regions"}\'')
+    parser.add_argument("--config-json", default="{}", help='PushingConfig overrides as JSON, e.g. \'{"build": {"localize": "none"}}\'')
     args = parser.parse_args(argv)
     setup_run()
     started = time.time()
@@ -286,7 +286,7 @@ def main(argv: list[str] | None = None) -> int:
     table = markdown(rows)
     stem.with_suffix(".md").write_text(
         f"# Tightness vs rotation ({args.slider})\n\nRun {meta['date']} on {meta['machine']}, drake {meta['drake']}, "
-        f"{args.workers} worker(s), wall time {meta['wall_time_s']:.0f} s; graph layout `{config['graph_layout']}`, "
+        f"{args.workers} worker(s), wall time {meta['wall_time_s']:.0f} s; "
         f"overrides {overrides}.\n\nCommand: `{meta['command']}`\n\n" + drift
         + f"Start positions {meta['translations']} (the first = the goal position: rotation in place), θ_start = ±|Δθ|, "
         "goal (0, 0, 0). L = GCS relaxation (lower bound), R = convex restriction on the chosen path, C = rounded "

@@ -34,20 +34,45 @@ def selected_instances(args) -> tuple[dict, list]:
     return descriptions, select_instances(instances, args.sliders, args.limit)
 
 
-def planner_config(overrides: dict | None = None):
-    """``PushingConfig`` with JSON overrides (nested dataclasses given as dicts)."""
-    from contactplan.pushing.config import CostConfig, PhysicsConfig, PushingConfig
-    from contactplan.relax.relaxation import RelaxationOptions
-    from contactplan.relax.solvers import SolverChoice
+def with_overrides(obj, overrides: dict):
+    """``obj`` (a frozen dataclass) with ``overrides`` applied; a dict given for a field that
+    holds a dataclass updates that dataclass's fields (e.g. ``{"round": {"num_paths": 15}}``)."""
+    from dataclasses import is_dataclass, replace
 
-    nested = {"relaxation": RelaxationOptions, "solver": SolverChoice, "physics": PhysicsConfig, "costs": CostConfig}
-    return PushingConfig(**{k: nested[k](**v) if k in nested else v for k, v in (overrides or {}).items()})
+    changes = {}
+    for key, value in overrides.items():
+        if not hasattr(obj, key):
+            raise SystemExit(f"unknown option {key!r} of {type(obj).__name__}")
+        current = getattr(obj, key)
+        changes[key] = with_overrides(current, value) if is_dataclass(current) and isinstance(value, dict) else value
+    return replace(obj, **changes)
+
+
+def planner_config(overrides: dict | None = None):
+    """``PushingConfig`` with JSON overrides (nested options given as dicts)."""
+    from contactplan.pushing.config import PushingConfig
+
+    return with_overrides(PushingConfig(), overrides or {})
+
 
 def config_record(overrides: dict | None) -> dict:
     """The effective planner configuration (JSON-friendly)."""
     from dataclasses import asdict
 
     return json.loads(json.dumps(asdict(planner_config(overrides)), default=str))
+
+
+def gap_variable(entry: dict, contact_cost: float = 1.0) -> float | None:
+    """The gap without the constant cost per contact, (J − L)/(L − C n), of a summary entry
+    (C = ``contact_cost``, n the plan's contacts); None where L ≤ C n. The same number as the
+    plan file's ``certificate.gap_variable``, computed from the entry, so that it exists for
+    plans of any version."""
+    if not entry.get("success") or entry.get("lower_bound") is None:
+        return None
+    constant = contact_cost * sum(str(m).startswith("face_") for m in entry.get("modes") or [])
+    variable = entry["lower_bound"] - constant
+    return (entry["cost"] - entry["lower_bound"]) / variable if variable > 0 else None
+
 
 def source_fingerprint() -> str:
     """SHA-1 of the ``contactplan`` sources this process imports (the planner may change during a run)."""

@@ -35,7 +35,6 @@ import statistics
 import sys
 import time
 import traceback
-from math import comb
 from pathlib import Path
 
 import numpy as np
@@ -92,11 +91,13 @@ def start_poses(num_faces: int, count: int, seed: int, max_draws: int = 100_000)
 
 
 def graph_counts(problem) -> dict:
-    """Face-vertex degrees and SDP copies of the graph the planner builds for ``problem``."""
-    from contactplan.pushing.graph import build_mode_graph
+    """Face-vertex degrees and SDP copies of the whole tree of ``problem`` (its branches hold
+    the same vertices once each, with their own copies of the routes)."""
+    from contactplan.pushing.build import build_tree
     from contactplan.pushing.regions import region_adjacency
 
-    mg = build_mode_graph(problem)
+    built = build_tree(problem)
+    mg = built.graph
     degree = {f: 0 for f in mg.relaxations}
     for u, v in mg.graph.edges:
         for endpoint in (u, v):
@@ -106,13 +107,13 @@ def graph_counts(problem) -> dict:
     face_edges = sum(1 for u, v in mg.graph.edges if u in degree or v in degree)
     return {
         "num_face_vertices": len(degree),
-        "num_regions": len(mg.regions),
-        "region_adjacent_pairs": len(region_adjacency(mg.regions)),
+        "num_regions": len(problem.regions),
+        "region_adjacent_pairs": len(region_adjacency(list(problem.regions))),
         "face_degree_mean": statistics.fmean(degree.values()) if degree else 0.0,
         "face_edges": face_edges,
         "psd_block_copies": sum(mg.relaxations[f].num_psd_blocks * n for f, n in copies.items()),
         "relaxed_variable_copies": sum(mg.relaxations[f].num_variables * n for f, n in copies.items()),
-        "graph_size": dict(mg.size),
+        "graph_size": built.size.to_json(),
     }
 
 
@@ -199,7 +200,6 @@ def per_faces(entries: list[dict]) -> list[dict]:
             "success": len(ok),
             "num_regions": n_r,
             "region_adjacent_pairs": first.get("region_adjacent_pairs"),
-            "vertices_predicted": n + n_r * comb(n, 2) + 2 * n_r + 2,
             "face_degree_mean": first.get("face_degree_mean"),
             "num_face_vertices": first.get("num_face_vertices"),
             "wall_median_s": statistics.median([e["wall_s"] for e in group if "wall_s" in e]) if group else float("nan"),
@@ -215,18 +215,17 @@ def per_faces(entries: list[dict]) -> list[dict]:
     return rows
 
 
-def markdown(rows: list[dict], fit: dict, layout: str) -> str:
-    formula = layout == "regions"
+def markdown(rows: list[dict], fit: dict) -> str:
     head = (
-        "| N_F | ok / runs | N_R | adjacent region pairs | vertices" + (" (formula)" if formula else "")
-        + " | edges | face vertices | face degree | PSD blocks | PSD copies in GCS | relaxed vars | relaxed-var copies "
+        "| N_F | ok / runs | N_R | adjacent region pairs | vertices"
+        " | edges | face vertices | face degree | PSD blocks | PSD copies in GCS | relaxed vars | relaxed-var copies "
         "| build (s) | relax (s) | round (s) | wall incl. failures (s) | gap median |\n"
         "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = [
         f"| {r['num_faces']} | {r['success']}/{r['runs']} | {r['num_regions']} | {r['region_adjacent_pairs']} "
-        f"| {r['vertices']}" + (f" ({r['vertices_predicted']})" if formula else "")
-        + f" | {r['edges']} | {r['num_face_vertices']} | {r['face_degree_mean']:.1f} | {r['psd_blocks']} "
+        f"| {r['vertices']}"
+        f" | {r['edges']} | {r['num_face_vertices']} | {r['face_degree_mean']:.1f} | {r['psd_blocks']} "
         f"| {r['psd_block_copies']} | {r['relaxed_variables']} | {r['relaxed_variable_copies']} "
         f"| {r['build_median_s']:.2f} | {r['relax_median_s']:.2f} | {r['round_median_s']:.2f} | {r['wall_median_s']:.1f} "
         f"| {100 * r['gap_median']:.1f} % |"
@@ -238,30 +237,12 @@ def markdown(rows: list[dict], fit: dict, layout: str) -> str:
     return head + "\n".join(lines) + "\n\nPower-law fits y ≈ a·x^b (least squares on log–log; times: successful runs, sizes: all runs):\n\n" + "\n".join(fit_lines) + "\n"
 
 
-def explanation(rows: list[dict], fit: dict, layout: str) -> str:
+def explanation(rows: list[dict], fit: dict) -> str:
     """Why the relax-time exponent is not 2, with the measured numbers filled in."""
     b = {k: fit[k]["b"] for k in fit}
     adj = ", ".join(f"{r['num_faces']}: {r['region_adjacent_pairs']}" for r in rows)
-    degree = ", ".join(f"{r['num_faces']}: {r['face_degree_mean']:.1f}" for r in rows if r["face_degree_mean"] is not None)
-    if layout == "regions":
-        measured = ", ".join(f"N_F={r['num_faces']}: {r['vertices']} vs {r['vertices_predicted']}" for r in rows)
-        counting = f"""*Counting the graph* (layout ``"regions"``). One face vertex per face, one copy of every
-collision-free region per unordered pair of faces, one copy for the approach and one for
-the retreat, plus source and target: |V| = N_F + N_R·C(N_F, 2) + 2 N_R + 2, with N_R = N_F
-regions for a regular polygon — a cubic in N_F (the talk's "|M| = N_F + N_R·C(N_F, 2)" is
-quadratic only for a fixed N_R). Measured vs formula: {measured}. Fitted exponent of |V|
-over this range: {b['vertices_vs_faces']:.2f} (→ 3 for large N_F; lower-order terms dominate here).
-
-*Edges grow faster still.* Inside every copy two regions are joined when they overlap; for
-a regular polygon the half-plane in front of face i overlaps those of all faces that are
-not nearly opposite, so the adjacent region pairs grow like N_F² (measured: {adj}); with
-C(N_F, 2) copies that is O(N_F⁴) edges. Fitted edge exponent: {b['edges_vs_faces']:.2f}.
-
-*SDP copies.* A face vertex has one edge from the approach copy, one to the retreat copy and
-two (in, out) to each of its N_F − 1 pair copies: degree 2·N_F (measured mean degree: {degree})."""
-    elif layout == "tree":
-        faces = ", ".join(f"{r['num_faces']}: {r['num_face_vertices']}" for r in rows)
-        counting = f"""*Counting the graph* (layout ``"tree"``). With K contacts there are
+    faces = ", ".join(f"{r['num_faces']}: {r['num_face_vertices']}" for r in rows)
+    counting = f"""*Counting the graph* (the tree of contact histories). With K contacts there are
 Σ_k N_F (N_F − 1)^(k−1) contact histories (K = 2: N_F²), each with a final face vertex and,
 below K, a going one, so the face vertices grow like N_F^K (measured: {faces}); each carries its
 SDP on its single outgoing edge, so the PSD blocks solved grow the same way. Every going and
@@ -269,14 +250,6 @@ final vertex also owns a trie of region vertices over the routes round the slide
 routes multiply because the regions in front of the faces of a regular polygon overlap for all
 but nearly opposite faces (adjacent region pairs, measured: {adj}). Fitted exponents: vertices
 {b['vertices_vs_faces']:.2f}, edges {b['edges_vs_faces']:.2f}."""
-    else:
-        counting = f"""*Counting the graph* (layout ``"{layout}"``; the closed-form count of the ``"regions"``
-layout does not apply, so only measured numbers are used). Fitted exponents: vertices
-{b['vertices_vs_faces']:.2f}, edges {b['edges_vs_faces']:.2f}; adjacent region pairs per copy (measured:
-{adj}) grow like N_F² because the half-plane in front of a face of a regular polygon overlaps
-those of all faces that are not nearly opposite, and every region copy carries them.
-
-*SDP copies.* Mean degree of a face vertex (measured: {degree})."""
     return f"""
 ## Why the exponent is not 2
 
@@ -343,14 +316,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--out-dir", type=Path, default=HERE / "results")
     parser.add_argument("--tag", default="scaling_study")
-    parser.add_argument("--layout", default=None, help="graph layout (default: the planner's default)")
     parser.add_argument("--config-json", default="{}", help="PushingConfig overrides as JSON")
     args = parser.parse_args(argv)
     setup_run()
     started = time.time()
     overrides = json.loads(args.config_json)
-    if args.layout is not None:
-        overrides["graph_layout"] = args.layout
     config = config_record(overrides)
     tasks = [(n, k, pose) for n in args.faces for k, pose in enumerate(start_poses(n, args.limit, args.seed))]
     # Largest first, so the long runs overlap with the short ones.
@@ -395,13 +365,13 @@ def main(argv: list[str] | None = None) -> int:
                 else:
                     row.append(e.get(c))
             writer.writerow(row)
-    table = markdown(rows, fit, config["graph_layout"])
+    table = markdown(rows, fit)
     stem.with_suffix(".md").write_text(
         f"# Scaling study: planner vs number of faces\n\nRun {meta['date']} on {meta['machine']}, drake "
         f"{meta['drake']}, {args.workers} worker(s), wall time {meta['wall_time_s']:.0f} s.\n\n"
-        f"Command: `{meta['command']}`\n\n" + drift + f"Graph layout `{config['graph_layout']}`, overrides {overrides}. Regular N_F-gons of area {BOX_AREA_M2} m², {args.limit} start pose(s) each "
+        f"Command: `{meta['command']}`\n\n" + drift + f"Overrides {overrides}. Regular N_F-gons of area {BOX_AREA_M2} m², {args.limit} start pose(s) each "
         f"(seed {args.seed}), goal at the origin, pusher (−0.3, 0). Sizes are medians over the runs; times medians "
-        "over the successful runs.\n\n" + table + explanation(rows, fit, config["graph_layout"])
+        "over the successful runs.\n\n" + table + explanation(rows, fit)
     )
     plot(entries, fit, stem.with_suffix(".png"))
     return finish(partial, stem, table)

@@ -2,7 +2,8 @@
 
 The slider is a 0.2 m square centred on its centroid; the pusher pushes on face 3, the
 left face x = −0.1 (outward normal −x). Pushing knots are integrated forward from the
-model: w_k = κ g_k with g_k on the limit surface.
+model: w_k = κ g_k with g_k on the limit surface. The helpers keep their own rotation (like
+the checker, they do not share the planner's code).
 """
 
 from __future__ import annotations
@@ -73,7 +74,11 @@ def push_knots(
     return knots
 
 
+WEIGHTS = {"w_vertex": 1.0, "w_force": 1.0, "contact_cost": 1.0, "w_pusher": 1.0, "w_distance": 0.1}
+
+
 def plan_document(knots: list[dict], vertices=SQUARE, parts=None, integration: str = "euler") -> dict:
+    """A plan file of ``knots`` that claims no cost and no bound."""
     return {
         "format": "contactplan.pushing.plan/1",
         "slider": {"name": "box", "vertices": vertices, "parts": parts or [vertices]},
@@ -86,12 +91,31 @@ def plan_document(knots: list[dict], vertices=SQUARE, parts=None, integration: s
         "goal": list(knots[-1]["slider"]),
         "pusher_start": list(knots[0]["pusher"]),
         "pusher_goal": list(knots[-1]["pusher"]),
-        "lower_bound": 1.0,
-        "cost": 1.0,
-        "gap": 0.0,
+        "lower_bound": None,
+        "cost": None,
+        "gap": None,
         "modes": sorted({knot["mode"] for knot in knots}),
         "knots": knots,
         "stats": {},
     }
 
 
+
+
+def with_claims(document: dict, cost: float, lower_bound: float | None, distance_faces: dict | None = None) -> dict:
+    """``document`` claiming ``cost`` and ``lower_bound`` under :data:`WEIGHTS`, with the gaps
+    that follow from them (PLAN_FORMAT.md)."""
+    contacts = sum(
+        1 for k, knot in enumerate(document["knots"])
+        if knot["contact_face"] is not None and (k == 0 or document["knots"][k - 1]["mode"] != knot["mode"])
+    )
+    constant = WEIGHTS["contact_cost"] * contacts
+    out = dict(document, cost=cost, lower_bound=lower_bound)
+    out["gap"] = None if lower_bound is None else (cost - lower_bound) / abs(lower_bound)
+    out["certificate"] = {
+        "problem_class": {"cost_weights": dict(WEIGHTS)},
+        "distance_faces": dict(distance_faces or {}),
+        "contacts": contacts,
+        "gap_variable": None if lower_bound is None or lower_bound <= constant else (cost - lower_bound) / (lower_bound - constant),
+    }
+    return out

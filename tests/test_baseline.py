@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from contactplan.errors import InputError
-from contactplan.pushing.baseline import BaselineOptions, solve_baseline, straight_line_guess
+from contactplan.baselines.contact_implicit import BaselineOptions, solve_baseline
+from contactplan.baselines.guess import straight_line_guess
+from contactplan.baselines.metrics import fair_cost
 from contactplan.pushing.checker import check_plan
-from contactplan.pushing.metrics import fair_cost
 from contactplan.pushing.geometry import standard_slider
 from contactplan.pushing.problem import PushingProblem
 
@@ -25,7 +26,8 @@ def test_baseline_solves_easy_box_push_and_passes_checker(easy_problem):
     assert result.success, result.violations
     assert check_plan(result.document) == []
     doc = result.document
-    assert doc["lower_bound"] is None and doc["gap"] is None
+    assert doc["lower_bound"] is None and doc["gap"] is None and doc["cost"] is None  # its objective is its own
+    assert doc["stats"]["objective"] == pytest.approx(result.cost) and result.attempts[-1][1] == "SolutionFound"
     assert len(doc["knots"]) == 20
     pushed = [k for k in doc["knots"] if np.linalg.norm(k["force"]) > 0]
     assert pushed and all(k["contact_face"] is not None for k in pushed)
@@ -45,9 +47,9 @@ def test_straight_line_guess_meets_the_boundary(easy_problem):
 
 
 def test_baseline_options_are_validated():
-    with pytest.raises(InputError, match="num_knots must be an integer ≥ 3"):
+    with pytest.raises(InputError, match="BaselineOptions.num_knots must be an integer ≥ 3"):
         BaselineOptions(num_knots=2)
-    with pytest.raises(InputError, match="solver must be 'snopt' or 'ipopt'"):
+    with pytest.raises(InputError, match="BaselineOptions.solver must be one of 'snopt', 'ipopt'"):
         BaselineOptions(solver="mosek")
 
 

@@ -14,7 +14,7 @@ import pytest
 
 from contactplan.pushing.checker import CheckTolerances, Violation, check_plan, check_plan_file
 
-from handmade_plans import F_MAX, HALF, LEFT_FACE, RADIUS, RHO, SQUARE, knot, plan_document, push_knots
+from handmade_plans import F_MAX, HALF, LEFT_FACE, RADIUS, RHO, SQUARE, WEIGHTS, knot, plan_document, push_knots, with_claims
 
 
 def _translation_plan(approach_from=(-0.3, 0.0)) -> dict:
@@ -198,3 +198,56 @@ def test_check_plan_file(tmp_path):
     path.write_text("{not json")
     assert _checks(check_plan_file(path)) == {"format"}
     assert _checks(check_plan_file(tmp_path / "missing.json")) == {"format"}
+
+
+# ------------------------------------------------------------------ cost, bound, gaps
+
+
+def _approach_and_push() -> tuple[dict, float]:
+    """A free approach along x = −0.3 (three knots, the middle one 0.2 m in front of the left
+    face's line), in front of the face, then four pushes of 1 cm; and its cost by hand."""
+    free = [knot(t, [0.0, 0.0, 0.0], p) for t, p in ((0.0, (-0.3, 0.1)), (1.0, (-0.3, 0.0)), (2.0, (-HALF - RADIUS, 0.0)))]
+    for k in free:
+        k["mode"] = "free_r3"
+    plan = plan_document([*free, *push_knots(0.0, 0.0, 0.01 / RHO, steps=4, t0=3.0)])
+    pusher = (0.1**2 + (0.3 - HALF - RADIUS) ** 2) / RHO**2  # the two free steps
+    pushes = 4 * (WEIGHTS["w_vertex"] + WEIGHTS["w_force"]) * (0.01 / RHO) ** 2  # every vertex moves 1 cm, ‖λ‖ = 1 cm / ρ
+    distance = WEIGHTS["w_distance"] * RHO / 0.2
+    return plan, pusher + pushes + distance + WEIGHTS["contact_cost"]
+
+
+def test_a_stated_cost_is_recomputed_from_the_knots_and_the_weights():
+    plan, cost = _approach_and_push()
+    assert check_plan(with_claims(plan, cost, 0.9 * cost, {"free_r3": LEFT_FACE})) == []
+    assert check_plan(with_claims(plan, cost, None, {"free_r3": LEFT_FACE})) == []  # a cost without a bound
+    assert check_plan(plan) == []  # no claims at all
+    violations = check_plan(with_claims(plan, cost + 1e-3, None, {"free_r3": LEFT_FACE}))
+    assert _checks(violations) == {"cost"} and violations[0].value == pytest.approx(1e-3, rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    "edit, checks",
+    [
+        (lambda p: p.update(cost=1.01 * p["cost"]), {"cost", "gap"}),
+        (lambda p: p.update(lower_bound=1.01 * p["lower_bound"]), {"gap"}),
+        (lambda p: p.update(lower_bound=1.5 * p["cost"], gap=(p["cost"] - 1.5 * p["cost"]) / (1.5 * p["cost"])), {"bound", "gap"}),
+        (lambda p: p.update(gap=0.5 * p["gap"]), {"gap"}),
+        (lambda p: p["certificate"].update(gap_variable=2 * p["certificate"]["gap_variable"]), {"gap"}),
+        (lambda p: p["certificate"].update(contacts=2), {"gap"}),
+        (lambda p: p["certificate"]["problem_class"]["cost_weights"].update(contact_cost=0.0), {"cost", "gap"}),
+        (lambda p: p.update(cost=None), {"bound"}),
+    ],
+)
+def test_a_plan_whose_cost_bound_or_gap_was_edited_is_rejected(edit, checks):
+    plan, cost = _approach_and_push()
+    plan = with_claims(plan, cost, 0.9 * cost, {"free_r3": LEFT_FACE})
+    edit(plan)
+    assert _checks(check_plan(plan)) == checks
+
+
+def test_a_cost_needs_its_weights_and_distance_faces():
+    plan, cost = _approach_and_push()
+    assert _checks(check_plan(with_claims(plan, cost, None, {}))) == {"format"}
+    claimed = with_claims(plan, cost, None, {"free_r3": LEFT_FACE})
+    del claimed["certificate"]
+    assert _checks(check_plan(claimed)) == {"format"}

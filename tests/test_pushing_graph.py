@@ -6,67 +6,60 @@ import numpy as np
 import pytest
 
 from contactplan.gcs.shortest_path import restrict, sample_paths, solve_relaxation
-from contactplan.pushing.config import PushingConfig
+from contactplan.pushing.build import build, build_tree
+from contactplan.pushing.config import BuildOptions, ModelOptions, PushingConfig
 from contactplan.pushing.geometry import standard_slider
-from contactplan.pushing.graph import (
-    SOURCE,
-    TARGET,
-    ModeGraph,
-    build_branches,
-    build_mode_graph,
-    contact_budget,
-    face_histories,
-    localized_variables,
-)
-from contactplan.pushing.problem import PushingProblem
+from contactplan.pushing.graph import SOURCE, TARGET, BranchBuilder
+from contactplan.pushing.problem import PushingProblem, face_histories
 from contactplan.relax import SolverChoice
 
 START = [-0.15, 0.05, 1.2]
 
 
+def _config(max_contacts=None, **build) -> PushingConfig:
+    return PushingConfig(model=ModelOptions(max_contacts=max_contacts), build=BuildOptions(**build))
+
+
 def test_face_histories_and_automatic_contact_budget():
     assert face_histories(4, 3) == 4 + 12 + 36
     assert face_histories(8, 2) == 8 + 56
-    tree = PushingConfig()
-    assert contact_budget(tree, 4) == 3  # box: 52 histories
-    assert contact_budget(tree, 8) == 2  # T: 456 histories with 3 contacts
-    assert contact_budget(PushingConfig(max_contacts=3), 8) == 3
-    assert contact_budget(PushingConfig(graph_layout="layered"), 8) == 3
+    assert PushingProblem(standard_slider("box"), START, [0, 0, 0]).max_contacts == 3  # 52 histories
+    tee = PushingProblem(standard_slider("tee"), [0.1, 0.1, 1.0], [0, 0, 0])
+    assert len(tee.contact_faces) == 8 and tee.max_contacts == 2  # 456 histories with 3 contacts
+    assert PushingProblem(tee.slider, tee.start, tee.goal, config=_config(max_contacts=3)).max_contacts == 3
 
 
 def test_tree_never_merges_flows():
-    mg = build_mode_graph(PushingProblem(standard_slider("box"), START, [0, 0, 0]))
+    built = build_tree(PushingProblem(standard_slider("box"), START, [0, 0, 0]))
+    mg = built.graph
     indegree = Counter(v for _, v in mg.graph.edges)
     faces = [name for name in mg.modes if name.startswith("face_")]
     assert len(faces) == 2 * (4 + 12) + 36  # a final variant per history, a going one below K
     assert all(indegree[name] == 1 for name in mg.modes if name.startswith("free_"))
     # A face is entered once per route around the slider to it: at most two on a box.
     assert max(indegree[name] for name in faces) == 2
-    assert mg.size["max_contacts"] == 3
+    assert built.size.max_contacts == 3 and built.size.branches == 0
+    assert (built.size.vertices, built.size.edges) == (len(mg.graph.vertices), len(mg.graph.edges))
+    # Every face vertex carries its program on its outgoing edges only: one copy per out-edge.
+    outdegree = Counter(u for u, _ in mg.graph.edges)
+    assert built.size.psd_block_copies == sum(mg.relaxations[f].num_psd_blocks * outdegree[f] for f in faces)
 
 
-def test_tree_bound_is_tighter_than_layered_and_still_a_bound():
-    bounds, best = {}, {}
-    for layout in ("layered", "tree"):
-        problem = PushingProblem(standard_slider("box"), START, [0, 0, 0], config=PushingConfig(graph_layout=layout))
-        mg = build_mode_graph(problem)
-        relaxed = solve_relaxation(mg.graph, SOURCE, TARGET, SolverChoice(), preprocessing=layout != "tree")
-        bounds[layout] = relaxed.lower_bound
-        paths = sample_paths(mg.graph, SOURCE, TARGET, relaxed, 3)
-        best[layout] = min(restrict(mg.graph, p, SolverChoice()).cost for p in paths)
-    # Both graphs hold the same paths (≤ 3 contacts), so both bound the same optimum.
-    assert bounds["tree"] >= bounds["layered"] * 1.02
-    for layout in bounds:
-        assert bounds[layout] <= min(best.values()) + 1e-4
-    assert best["tree"] <= bounds["tree"] * 1.15
+def test_tree_bound_is_a_bound_close_to_the_best_sampled_path():
+    problem = PushingProblem(standard_slider("box"), START, [0, 0, 0])
+    graph = build_tree(problem).graph.graph
+    relaxed = solve_relaxation(graph, SOURCE, TARGET, SolverChoice(), preprocessing=False)
+    paths = sample_paths(graph, SOURCE, TARGET, relaxed, 3)
+    best = min(restrict(graph, p, SolverChoice()).cost for p in paths)
+    assert relaxed.lower_bound <= best + 1e-4 and best <= relaxed.lower_bound * 1.15
 
 
 @pytest.mark.parametrize("value", [0, -1, 2.5])
 def test_bad_contact_budget_is_rejected(value):
     from contactplan.errors import InputError
 
-    with pytest.raises(InputError, match="max_contacts"):
-        PushingConfig(max_contacts=value)
+    with pytest.raises(InputError, match="ModelOptions.max_contacts must be an integer ≥ 1"):
+        ModelOptions(max_contacts=value)
 
 
 def test_start_at_the_goal_needs_no_contact():
@@ -95,8 +88,8 @@ def test_pose_moments_raise_the_bound_and_still_certify_the_plan():
 
     start, bounds = [0.1, -0.1, 2.5], {}
     for moments in (False, True):
-        problem = PushingProblem(standard_slider("triangle"), start, [0, 0, 0], config=PushingConfig(max_contacts=2, pose_moments=moments))
-        mg = build_mode_graph(problem)
+        problem = PushingProblem(standard_slider("triangle"), start, [0, 0, 0], config=_config(max_contacts=2, pose_moments=moments))
+        mg = build_tree(problem).graph
         face = next(name for name in mg.modes if name.startswith("face_"))
         assert {M.shape[0] for M, _ in mg.graph._ports[face].values()} == {16 if moments else 6}
         bounds[moments] = solve_relaxation(mg.graph, SOURCE, TARGET, SolverChoice()).lower_bound
@@ -113,27 +106,28 @@ def test_localized_contact_points_raise_the_bound_and_still_certify_the_plan():
     from contactplan.pushing.planner import PushingPlanner
 
     start, bounds = [0.1, -0.1, 2.5], {}
-    for localize in ((), ("contact_point",)):
-        problem = PushingProblem(standard_slider("triangle"), start, [0, 0, 0], config=PushingConfig(max_contacts=2, localize=localize))
-        mg = build_mode_graph(problem)
+    for localize in ("none", "all"):
+        problem = PushingProblem(standard_slider("triangle"), start, [0, 0, 0], config=_config(max_contacts=2, localize=localize))
+        mg = build_tree(problem).graph
         face = next(name for name in mg.modes if name.startswith("face_"))
         blocks = mg.relaxations[face].num_psd_blocks
         bounds[localize] = solve_relaxation(mg.graph, SOURCE, TARGET, SolverChoice()).lower_bound
     assert blocks == 4  # two knot pairs, each block replaced by two localizing blocks
-    assert bounds[("contact_point",)] >= 1.02 * bounds[()]  # 39.01 -> 40.22 when written
+    assert bounds["all"] >= 1.02 * bounds["none"]  # 39.01 -> 40.22 when written
+    problem = PushingProblem(problem.slider, problem.start, problem.goal, config=_config(max_contacts=2))
     plan = PushingPlanner().plan(problem)
     assert check_plan(plan.document) == []
-    assert plan.lower_bound >= bounds[("contact_point",)] * (1 - 1e-5)  # the planner's branches bound at least as high
+    assert plan.lower_bound >= bounds["all"] * (1 - 1e-5)  # the planner's branches, localized lazily, bound at least as high
     assert plan.lower_bound <= plan.cost * (1 + 1e-5) and plan.stats["restriction_cost"] <= plan.cost + 2e-6
 
 
 def test_branches_split_the_paths_of_the_tree_by_first_contact_and_bound_them():
-    from contactplan.errors import InputError
     from contactplan.gcs import all_paths, solve_relaxations
 
-    # The same programs in the tree and its branches (no automatic localizing).
-    problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(max_contacts=2, localize=()))
-    tree, branches = build_mode_graph(problem), build_branches(problem, 2)
+    # The same programs in the tree and its branches (no localizing).
+    problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=_config(max_contacts=2, localize="none"))
+    tree, built = build_tree(problem).graph, build(problem)
+    branches = built.graph.branches
     paths = set(all_paths(tree.graph, SOURCE, TARGET))
     split = [set(all_paths(b.graph, SOURCE, TARGET)) for b in branches]
     assert len(branches) == 3 + 6 and sum(map(len, split)) == len(paths) and set().union(*split) == paths
@@ -142,40 +136,38 @@ def test_branches_split_the_paths_of_the_tree_by_first_contact_and_bound_them():
         for p in branch_paths:
             faces = tuple(int(n.split("_")[1]) for n in p if n.startswith("face_"))
             assert faces == prefix if exact else faces[: len(prefix)] == prefix
-    forest = ModeGraph.forest(branches)
+    forest = built.graph
     some = next(iter(split[4]))
-    assert forest.graph_of(some) is branches[4].graph and forest.size["branches"] == 9
+    assert forest.graph_of(some) is branches[4].graph and built.size.branches == 9
     assert forest.program(some[3]) is branches[4].graph.programs[some[3]]
     whole = solve_relaxation(tree.graph, SOURCE, TARGET, SolverChoice(), preprocessing=False).lower_bound
     solutions = solve_relaxations([b.graph for b in branches], SOURCE, TARGET, SolverChoice(), preprocessing=False)
     least = min(s.lower_bound for s in solutions if s is not None)  # None: no path of that branch reaches the goal
     best = min(restrict(tree.graph, p, SolverChoice()).cost for p in paths)
     assert whole * (1 - 1e-5) <= least <= best * (1 + 1e-5)
-    with pytest.raises(InputError, match="branches need the 'tree' layout"):
-        build_branches(PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(graph_layout="layered")), 1)
 
 
-def test_contact_points_are_localized_by_default_where_the_tree_is_relaxed_in_branches():
-    auto, never = PushingConfig(), PushingConfig(localize=())
-    assert localized_variables(auto, 2) == ("contact_point",) and localized_variables(auto, 1) == ("contact_point",)
-    assert localized_variables(auto, 0) == () and localized_variables(never, 2) == ()
-    assert localized_variables(PushingConfig(graph_layout="layered"), 2) == ()
-    assert localized_variables(PushingConfig(localize=["normal_force"]), 2) == ("normal_force",)
-    problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(max_contacts=2))
-    branches = build_branches(problem, 2)
-    assert all(b.localize == ("contact_point",) for b in branches)
-    face = next(name for name in branches[0].relaxations)
-    assert branches[0].relaxations[face].num_psd_blocks == 4  # two knot pairs, two localizing blocks each
-    plain = build_branches(problem, 2, localize=())
-    assert plain[0].localize == () and plain[0].relaxations[face].num_psd_blocks == 2
-    assert build_mode_graph(problem).localize == ()
+def test_the_contact_point_is_localized_lazily_where_the_tree_is_relaxed_in_branches():
+    assert BuildOptions().localize == "lazily" and BuildOptions(branch_depth=0).localize == "none"
+    assert BuildOptions(branch_depth=0, localize="all").localize == "all"
+    problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=_config(max_contacts=2))
+    lazily = build(problem)
+    face = next(name for name in lazily.graph.relaxations)
+    assert not lazily.localized and lazily.localizer is not None and lazily.localizer.localized
+    assert lazily.graph.relaxations[face].num_psd_blocks == 2
+    localized = lazily.localizer.build(*lazily.localizer.sequences[0])
+    assert localized.relaxations[face].num_psd_blocks == 4  # two knot pairs, two localizing blocks each
+    every = build(problem, BuildOptions(localize="all"))
+    assert every.localized and every.graph.relaxations[face].num_psd_blocks == 4
+    never = build(problem, BuildOptions(localize="none"))
+    assert not never.localized and never.localizer is None and never.graph.relaxations[face].num_psd_blocks == 2
+    assert not build_tree(problem).localized
 
 def test_a_branch_splits_into_the_whole_contact_sequences_it_holds():
     from contactplan.gcs import all_paths
-    from contactplan.pushing.graph import BranchBuilder
 
-    problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(max_contacts=3, localize=()))
-    builder = BranchBuilder(problem, 2)
+    problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=_config(max_contacts=3))
+    builder = BranchBuilder(problem, BuildOptions(), False, 2)
     sequences = builder.sequences_of((0, 1), False)
     assert sequences == [((0, 1), True), ((0, 1, 0), False), ((0, 1, 2), False)]
     assert builder.sequences_of((0,), True) == [((0,), True)] and builder.sequences_of((0, 1, 2), False) == [((0, 1, 2), False)]
@@ -186,10 +178,10 @@ def test_a_branch_splits_into_the_whole_contact_sequences_it_holds():
 
 def test_heading_sectors_copy_the_joint_faces_and_bound_at_least_as_high():
     from contactplan.gcs import all_paths, solve_relaxations
-    from contactplan.pushing.graph import BranchBuilder, plain_path
+    from contactplan.pushing.graph import plain_path
 
-    problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=PushingConfig(max_contacts=3, localize=()))
-    builder = BranchBuilder(problem, 2)
+    problem = PushingProblem(standard_slider("triangle"), START, [0, 0, 0], config=_config(max_contacts=3))
+    builder = BranchBuilder(problem, BuildOptions(), False, 2)
     plain, sectored = builder.build((0, 1, 2), False), builder.build((0, 1, 2), False, sectors=2)
     copies = sorted(name for name in sectored.graph.vertices if "~h" in name)
     assert copies == ["face_0_t0~h0", "face_0_t0~h1", "face_2_t0-1-2_last~h0", "face_2_t0-1-2_last~h1"]
@@ -198,7 +190,7 @@ def test_heading_sectors_copy_the_joint_faces_and_bound_at_least_as_high():
     mapped = Counter(plain_path(p) for p in all_paths(sectored.graph, SOURCE, TARGET))
     assert set(mapped) == set(plain_paths) and set(mapped.values()) == {4}
     # The arcs split the headings one push can reach from the start (first contact) or the goal (last).
-    reach = 2 * problem.config.max_step_rotation_rad
+    reach = 2 * problem.config.model.max_step_rotation_rad
     for name, heading, knot in (("face_0_t0", START[2], 2), ("face_2_t0-1-2_last", 0.0, 0)):
         arcs = sorted(sectored.modes[f"{name}~h{j}"].heading_arc for j in range(2))
         assert [a[0] for a in arcs] == [knot, knot] and all(a[2] == pytest.approx(reach / 2) for a in arcs)

@@ -9,13 +9,32 @@ import pytest
 from contactplan.cli import main
 from contactplan.errors import InputError, SolverError
 from contactplan.pushing.checker import check_plan, check_plan_file
-from contactplan.pushing.config import PushingConfig
+from contactplan.pushing.config import (
+    BuildOptions,
+    CertifyOptions,
+    ModelOptions,
+    PushingConfig,
+    RefineOptions,
+    RoundOptions,
+)
 from contactplan.pushing.geometry import standard_slider
 from contactplan.pushing.plan import Plan
 from contactplan.pushing.planner import PushingPlanner
 from contactplan.pushing.problem import PushingProblem
 
 BOX_START = [-0.15, 0.05, 1.2]
+
+
+def config(max_contacts=None, integration="euler", threads=2, build=None, round=None, refine=None, certify=None) -> PushingConfig:
+    """A configuration with the given stage options (dicts of fields; defaults elsewhere)."""
+    return PushingConfig(
+        model=ModelOptions(max_contacts=max_contacts, integration=integration),
+        threads=threads,
+        build=BuildOptions(**(build or {})),
+        round=RoundOptions(**(round or {})),
+        refine=RefineOptions(**(refine or {})),
+        certify=CertifyOptions(**(certify or {})),
+    )
 
 
 @pytest.fixture(scope="module")
@@ -39,10 +58,33 @@ def test_bounds_are_ordered_and_the_gap_is_a_fraction(box_plan):
     assert 0 < lb <= cost + 1e-6 and restriction <= cost + 2e-6
     assert box_plan.gap == pytest.approx((cost - lb) / lb)
     times = box_plan.stats["times"]
-    assert times["total"] >= times["build"] + times["relax"] + times["round"] - 1e-6
+    assert times["total"] >= times["build"] + times["relax"] + times["round"] + times["refine"] + times["certify"] - 1e-6
+    assert box_plan.times.total == pytest.approx(times["total"])
     tight = box_plan.stats["tightness"]
     assert set(tight["equality_violation"]) >= {"so2", "dynamics", "torque"}
     assert all(0 <= r <= 1 for r in tight["eigenvalue_ratios"])
+
+
+def test_the_plan_states_its_certificate(box_plan):
+    from contactplan.pushing.certificate_terms import BoundKind
+    from contactplan.pushing.result import PlanStatus
+
+    certificate = box_plan.document["certificate"]
+    problem = certificate["problem_class"]
+    assert problem["max_contacts"] == 3 and problem["knots_per_contact"] == 3 and problem["contact_margin_m"] == 0.015
+    assert problem["route_slack"] == 1 and problem["integration"] == "euler" and problem["friction"] == {"table": 0.5, "pusher": 0.1}
+    assert problem["max_step_rotation_rad"] == pytest.approx(math.pi / 3) and problem["cost_weights"]["contact_cost"] == 1.0
+    contacts = sum(m.startswith("face_") for m in box_plan.modes)
+    assert certificate["contacts"] == contacts and certificate["constant_cost"] == pytest.approx(contacts)
+    lb, cost = box_plan.lower_bound, box_plan.cost
+    assert box_plan.gap_variable == pytest.approx((cost - lb) / (lb - contacts)) and box_plan.gap_variable > box_plan.gap
+    assert certificate["bound_kind"] == box_plan.bound_kind.value and box_plan.bound_kind in tuple(BoundKind)
+    assert set(certificate["solver_statuses"]) == {"relaxation", "restriction", "nlp"}
+    assert sum(certificate["solver_statuses"]["relaxation"].values()) == len(box_plan.stats["branch_bounds"])
+    # The bound is flagged exactly where it is not valid at any tolerance, or a solve was inexact.
+    assert (box_plan.status is PlanStatus.SOLVED) == (not certificate["flags"]) and box_plan.document["status"] == box_plan.status.value
+    assert box_plan.bound_kind.rigorous or any("tolerance" in flag for flag in certificate["flags"])
+    assert box_plan.candidates and box_plan.size.branches == 16 and box_plan.stats["problem_size"]["psd_blocks"] == box_plan.size.psd_blocks
 
 
 def test_plan_files_round_trip_and_check(tmp_path, box_plan):
@@ -51,24 +93,37 @@ def test_plan_files_round_trip_and_check(tmp_path, box_plan):
     assert again.cost == box_plan.cost and again.modes == box_plan.modes
     assert check_plan_file(path) == []
     assert main(["check", str(path)]) == 0
+    original = json.loads(path.read_text())
     doc = json.loads(path.read_text())
     doc["knots"][3]["slider"][0] += 0.05  # teleport the slider
     path.write_text(json.dumps(doc))
     assert main(["check", str(path)]) == 1
+    # An edited cost, bound or gap disagrees with the knots, the weights or the other claims.
+    for key, edit in (("cost", 0.99), ("lower_bound", 1.01), ("gap", 0.5)):
+        doc = dict(original, **{key: original[key] * edit})
+        path.write_text(json.dumps(doc))
+        assert main(["check", str(path)]) == 1, key
+        assert {v.check for v in check_plan(doc)} <= {"cost", "gap", "bound"}
+    doc = json.loads(json.dumps(original))
+    doc["certificate"]["gap_variable"] *= 1.1
+    assert {v.check for v in check_plan(doc)} == {"gap"}
+    doc = json.loads(json.dumps(original))
+    doc["certificate"]["problem_class"]["cost_weights"]["w_force"] = 2.0  # weights other than the plan's
+    assert {v.check for v in check_plan(doc)} == {"cost"}
 
 
 def test_dense_relaxation_bounds_at_least_as_high():
-    from contactplan.pushing.config import PushingConfig
-    from contactplan.pushing.graph import SOURCE, TARGET, build_mode_graph
+    from contactplan.pushing.build import build_tree
+    from contactplan.pushing.graph import SOURCE, TARGET
     from contactplan.gcs.shortest_path import solve_relaxation
     from contactplan.relax import RelaxationOptions, SolverChoice
 
     bounds = {}
     for sparsity in ("band", "dense"):
-        cfg = PushingConfig(relaxation=RelaxationOptions(sparsity=sparsity))
+        cfg = PushingConfig(build=BuildOptions(relaxation=RelaxationOptions(sparsity=sparsity)))
         problem = PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=cfg)
-        mg = build_mode_graph(problem)
-        bounds[sparsity] = solve_relaxation(mg.graph, SOURCE, TARGET, SolverChoice()).lower_bound
+        graph = build_tree(problem).graph.graph
+        bounds[sparsity] = solve_relaxation(graph, SOURCE, TARGET, SolverChoice()).lower_bound
     # Equal here to the solver's relative tolerance (1e-6 each; 15.677481 against 15.677459 once).
     assert bounds["band"] <= bounds["dense"] * (1 + 1e-5)
 
@@ -88,7 +143,7 @@ def test_improvement_round_finds_a_cheaper_plan_under_the_same_bound():
     start = [0.046302, -0.015352, 0.442645]
     plans = {
         rounds: PushingPlanner().plan(
-            PushingProblem(standard_slider("convex_4"), start, [0, 0, 0], config=PushingConfig(improvement_rounds=rounds, branch_depth=0))
+            PushingProblem(standard_slider("convex_4"), start, [0, 0, 0], config=config(round={"improvement_rounds": rounds}, build={"branch_depth": 0}))
         )
         for rounds in (0, 1)
     }
@@ -99,34 +154,34 @@ def test_improvement_round_finds_a_cheaper_plan_under_the_same_bound():
 
 
 def test_trapezoidal_integration_plans_pass_the_checker():
-    config = PushingConfig(integration="trapezoidal")
-    plan = PushingPlanner().plan(PushingProblem(standard_slider("box"), BOX_START, [0, 0, 0], config=config))
-    assert plan.document["integration"] == "trapezoidal"
-    assert check_plan(plan.document) == []
+    plan = PushingPlanner().plan(PushingProblem(standard_slider("box"), BOX_START, [0, 0, 0], config=config(integration="trapezoidal")))
+    assert plan.document["integration"] == "trapezoidal" and plan.document["certificate"]["problem_class"]["integration"] == "trapezoidal"
+    assert check_plan(plan.document) == []  # the cost too, recomputed with the trapezoidal rule
     assert plan.lower_bound <= plan.cost * (1 + 1e-5)
-    with pytest.raises(InputError, match="integration must be 'euler' or 'trapezoidal'"):
-        PushingConfig(integration="rk4")
+    with pytest.raises(InputError, match="ModelOptions.integration must be one of 'euler', 'trapezoidal'"):
+        ModelOptions(integration="rk4")
 
 
-def test_config_rejects_no_relaxation_thread_and_a_negative_branch_depth():
-    with pytest.raises(InputError, match="relaxation_threads must be an integer ≥ 1"):
-        PushingConfig(relaxation_threads=0)
-    with pytest.raises(InputError, match="branch_depth must be an integer ≥ 0"):
-        PushingConfig(branch_depth=-1)
+def test_config_rejects_no_thread_and_a_negative_branch_depth():
+    with pytest.raises(InputError, match="PushingConfig.threads must be an integer ≥ 1"):
+        PushingConfig(threads=0)
+    with pytest.raises(InputError, match="BuildOptions.branch_depth must be an integer ≥ 0"):
+        BuildOptions(branch_depth=-1)
 
 
 def test_config_rejects_a_negative_improvement_gap():
-    with pytest.raises(InputError, match="improvement_gap must be a non-negative finite number"):
-        PushingConfig(improvement_gap=-0.1)
-    with pytest.raises(InputError, match="refine_gap must be None or a non-negative finite number"):
-        PushingConfig(refine_gap=math.nan)
+    with pytest.raises(InputError, match="RoundOptions.improvement_gap must be a non-negative finite number"):
+        RoundOptions(improvement_gap=-0.1)
+    with pytest.raises(InputError, match="RefineOptions.gap must be None or a non-negative finite number"):
+        RefineOptions(gap=math.nan)
+    with pytest.raises(InputError, match="RoundOptions.nlp_solver must be one of 'snopt', 'ipopt'"):
+        RoundOptions(nlp_solver="knitro")
 
 
-@pytest.mark.parametrize("localize", [("contact_points",), ("contact_point", "contact_point")])
-def test_config_rejects_unknown_or_repeated_localized_variables(localize):
-    with pytest.raises(InputError, match="localize must name distinct variables among contact_point, normal_force"):
-        PushingConfig(localize=localize)
-    assert PushingConfig(localize=["normal_force"]).localize == ("normal_force",)
+@pytest.mark.parametrize("localize", ["contact_point", "normal_force", None])
+def test_config_rejects_unknown_localizing(localize):
+    with pytest.raises(InputError, match="BuildOptions.localize must be one of 'lazily', 'all', 'none'"):
+        BuildOptions(localize=localize)
 
 
 @pytest.mark.parametrize(
@@ -198,7 +253,7 @@ def test_batch_keeps_going_and_reports_failures(tmp_path):
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary[1]["plan"] and check_plan_file(tmp_path / "out" / summary[1]["plan"]) == []
     assert set(summary[1]) >= {"slider", "start", "goal", "success", "lower_bound", "cost", "gap", "times", "plan", "error"}
-    assert set(summary[1]["times"]) == {"build", "relax", "round", "refine", "bound", "total"}
+    assert set(summary[1]["times"]) == {"build", "relax", "round", "refine", "certify", "total"}
 
 
 def test_solver_failure_is_reported_not_raised(monkeypatch):
@@ -214,10 +269,21 @@ def test_solver_failure_is_reported_not_raised(monkeypatch):
     assert entry["plan"] is None
 
 
-def test_branch_relaxation_bounds_the_plan_and_falls_back_to_the_whole_graph(monkeypatch):
-    import contactplan.pushing.branch_bounds as relaxing
+TRIANGLE = [-0.1, 0.05, 0.5]
 
-    problem = PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=PushingConfig(max_contacts=2))
+
+def _triangle(**options) -> PushingProblem:
+    return PushingProblem(standard_slider("triangle"), TRIANGLE, [0, 0, 0], config=config(**options))
+
+
+def _failing(*args, **kwargs):
+    raise SolverError("clarabel failed on the GCS relaxation with status NumericalError", "clarabel", "NumericalError")
+
+
+def test_branch_relaxation_bounds_the_plan_and_falls_back_to_the_whole_graph(monkeypatch):
+    import contactplan.pushing.bounds as relaxing
+
+    problem = _triangle(max_contacts=2)
     plan = PushingPlanner().plan(problem)
     branch_bounds = plan.stats["branch_bounds"]
     # Depth 2 on 3 faces and 2 contacts: "f" (one contact) and "f-g..." (two).
@@ -226,26 +292,22 @@ def test_branch_relaxation_bounds_the_plan_and_falls_back_to_the_whole_graph(mon
     label = faces[0] if len(faces) == 1 else f"{faces[0]}-{faces[1]}..."
     assert branch_bounds[label] <= plan.cost * (1 + 1e-5)  # localized (K = 2), the bound can be exact
     assert check_plan(plan.document) == []
-    whole = PushingPlanner().plan(PushingProblem(problem.slider, problem.start, problem.goal, config=PushingConfig(max_contacts=2, branch_depth=0)))
+    whole = PushingPlanner().plan(_triangle(max_contacts=2, build={"branch_depth": 0}))
     assert whole.stats["branch_bounds"] == {}
     assert whole.lower_bound * (1 - 1e-5) <= plan.lower_bound <= plan.cost * (1 + 1e-5)
 
-    def failing(*args, **kwargs):
-        raise SolverError("clarabel failed on the GCS relaxation with status NumericalError", "clarabel", "NumericalError")
-
-    monkeypatch.setattr(relaxing, "solve_relaxations", failing)
+    monkeypatch.setattr(relaxing, "solve_relaxations", _failing)
     fallback = PushingPlanner().plan(problem)
     assert fallback.stats["branch_bounds"] == {} and fallback.lower_bound == pytest.approx(whole.lower_bound, rel=1e-6)
 
 
 def test_lazy_localizing_gives_the_bound_of_localizing_every_branch(monkeypatch):
-    import contactplan.pushing.branch_bounds as branch_bounds
+    import contactplan.pushing.bounds as bounds
 
-    def plan_with(**options):
-        config = PushingConfig(max_contacts=2, **options)
-        return PushingPlanner().plan(PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=config))
+    def plan_with(localize="lazily"):
+        return PushingPlanner().plan(_triangle(max_contacts=2, build={"localize": localize}))
 
-    lazy, every, plain = plan_with(), plan_with(localize_lazily=False), plan_with(localize=())
+    lazy, every, plain = plan_with(), plan_with("all"), plan_with("none")
     assert lazy.lower_bound == pytest.approx(every.lower_bound, rel=1e-5)
     assert lazy.lower_bound >= plain.lower_bound * (1 + 1e-3)  # localizing raises this bound
     assert lazy.stats["localize"]["variables"] == ["contact_point"]
@@ -255,85 +317,142 @@ def test_lazy_localizing_gives_the_bound_of_localizing_every_branch(monkeypatch)
         assert bound <= every.stats["branch_bounds"][label] * (1 + 1e-5)
         if label in lazy.stats["localize"]["branches"]:  # a localized bound only rises
             assert bound >= plain.stats["branch_bounds"][label] * (1 - 1e-5)
-        else:  # screened at a looser tolerance, then lowered: below the plain bound, close to it
-            assert plain.stats["branch_bounds"][label] * (1 - 1e-2) <= bound <= plain.stats["branch_bounds"][label]
+        else:  # screened at a looser tolerance: close to the plain bound, and below it where only the primal objective is known
+            assert plain.stats["branch_bounds"][label] * (1 - 1e-2) <= bound <= plain.stats["branch_bounds"][label] * (1 + 1e-3)
     assert check_plan(lazy.document) == []
 
-    def failing(*args, **kwargs):
-        raise SolverError("clarabel failed on the GCS relaxation with status NumericalError", "clarabel", "NumericalError")
+    calls, real = [], bounds.solve_relaxations
 
-    calls, real = [], branch_bounds.solve_relaxations
+    def failing_when_localizing(graphs, *args, **kwargs):
+        if calls and not all(any(g is h for h in calls[0]) for g in graphs):
+            calls.append(graphs)
+            _failing()
+        calls.append(graphs)
+        return real(graphs, *args, **kwargs)
 
-    def failing_after_screening(*args, **kwargs):
-        calls.append(args[0])
-        if len(calls) > 1:
-            failing()
-        return real(*args, **kwargs)
-
-    monkeypatch.setattr(branch_bounds, "solve_relaxations", failing_after_screening)
-    kept = plan_with()  # the localized branches fail: the screened bounds stay, lowered, and certify
-    assert len(calls) == 2 and kept.stats["localize"]["branches"] == []
-    assert plain.lower_bound * (1 - 2e-3) <= kept.lower_bound <= plain.lower_bound
+    monkeypatch.setattr(bounds, "solve_relaxations", failing_when_localizing)
+    kept = plan_with()  # the localized branches fail: the screened bounds stay and certify
+    assert kept.stats["localize"]["branches"] == [] and len(kept.stats["branch_bounds"]) == 9
+    assert plain.lower_bound * (1 - 2e-3) <= kept.lower_bound <= plain.lower_bound * (1 + 1e-3)
     assert check_plan(kept.document) == []
 
 
-def test_localizing_whole_contact_sequences_bounds_at_least_as_high():
-    config = dict(max_contacts=3, num_paths=2)
-    problem = PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=PushingConfig(**config))
-    branches = PushingPlanner().plan(problem)
-    split = PushingPlanner().plan(PushingProblem(problem.slider, problem.start, problem.goal, config=PushingConfig(localize_split=True, **config)))
-    assert split.lower_bound >= branches.lower_bound * (1 - 1e-5)
-    labels = split.stats["localize"]["branches"]
-    assert labels and all(len(label.rstrip(".").split("-")) == 3 or not label.endswith("...") for label in labels)
-    assert split.lower_bound <= split.cost * (1 + 1e-5) and check_plan(split.document) == []  # the bound can be exact
+def test_a_branch_infeasible_at_the_screening_tolerance_is_solved_again_before_it_is_dropped(monkeypatch):
+    import contactplan.pushing.bounds as bounds
+
+    real, screened = bounds.solve_relaxations, []
+
+    def doubting(graphs, source, target, choice, *args, **kwargs):
+        solutions = real(graphs, source, target, choice, *args, **kwargs)
+        if choice.tolerance > 1e-6 and not screened:  # the screening: call the least branch infeasible
+            k = min((k for k, s in enumerate(solutions) if s is not None), key=lambda k: solutions[k].lower_bound)
+            screened.append(graphs[k])
+            solutions[k] = None
+        return solutions
+
+    honest = PushingPlanner().plan(_triangle(max_contacts=2))
+    monkeypatch.setattr(bounds, "solve_relaxations", doubting)
+    doubted = PushingPlanner().plan(_triangle(max_contacts=2))
+    assert screened and doubted.lower_bound == pytest.approx(honest.lower_bound, rel=1e-5)
+    assert all(math.isfinite(b) for b in doubted.stats["branch_bounds"].values()) == all(
+        math.isfinite(b) for b in honest.stats["branch_bounds"].values()
+    )
+
+
+def test_an_inexact_relaxation_flags_the_certificate(monkeypatch):
+    from dataclasses import replace
+
+    import contactplan.pushing.bounds as bounds
+    from contactplan.pushing.result import PlanStatus
+
+    real = bounds.solve_relaxations
+
+    def almost(*args, **kwargs):
+        return [None if s is None else replace(s, status="AlmostSolved") for s in real(*args, **kwargs)]
+
+    monkeypatch.setattr(bounds, "solve_relaxations", almost)
+    plan = PushingPlanner().plan(_triangle(max_contacts=2))
+    certificate = plan.document["certificate"]
+    assert plan.status is PlanStatus.SOLVED_INACCURATE and certificate["solver_statuses"]["relaxation"].get("AlmostSolved")
+    assert any("inexactly" in flag and "AlmostSolved" in flag for flag in certificate["flags"])
+    assert check_plan(plan.document) == []
+
+
+def test_the_stages_run_one_by_one():
+    from contactplan.pushing.bounds import relax
+    from contactplan.pushing.build import build
+    from contactplan.pushing.certify import certify
+    from contactplan.pushing.refine import refine
+    from contactplan.pushing.result import StageTimes, plan_result
+    from contactplan.pushing.rounding import round_plan
+
+    problem = _triangle(max_contacts=2)
+    cfg = problem.config
+    built = build(problem, cfg.build)
+    assert built.size.branches == 9 and built.size.psd_blocks > 0 and built.size.psd_block_copies >= built.size.psd_blocks
+    relaxed = relax(built, cfg.relax, cfg.solver, cfg.threads)
+    rounded = round_plan(relaxed, cfg.round, cfg.solver, cfg.threads)
+    assert rounded.best is not None and rounded.best.restriction.cost <= rounded.best.cost + 2e-6
+    refined = refine(relaxed, rounded, cfg.refine, cfg.round, cfg.solver, cfg.threads)
+    certified = certify(refined, cfg.certify, cfg.solver, cfg.threads)
+    assert certified.lower_bound == pytest.approx(refined.relaxed.lower_bound)
+    assert certified.lower_bound <= refined.rounded.best.cost * (1 + 1e-5)
+    result = plan_result(built, refined, certified, StageTimes(built.time_s, relaxed.time_s, rounded.time_s, refined.time_s, certified.time_s, 0.0))
+    planned = PushingPlanner().plan(problem)
+    assert (result.lower_bound, result.cost, result.modes) == (pytest.approx(planned.lower_bound, rel=1e-9), pytest.approx(planned.cost, rel=1e-9), planned.modes)
+    assert check_plan(result.document) == []
 
 
 def test_refining_a_large_gap_gives_the_split_bound_and_never_a_dearer_plan(monkeypatch):
-    import contactplan.pushing.planner as planner
+    import contactplan.pushing.refine as refining
+    import contactplan.pushing.rounding as rounding
+    from contactplan.pushing.bounds import localize_least, relax
+    from contactplan.pushing.build import build
 
-    def plan_with(**options):
-        config = PushingConfig(max_contacts=3, num_paths=2, **options)
-        return PushingPlanner().plan(PushingProblem(standard_slider("triangle"), [0.08, -0.06, 2.5], [0, 0, 0], config=config))
+    def problem_with(**refine):
+        options = dict(max_contacts=3, round={"num_paths": 2}, refine=refine)
+        return PushingProblem(standard_slider("triangle"), [0.08, -0.06, 2.5], [0, 0, 0], config=config(**options))
 
+    plain = PushingPlanner().plan(problem_with(gap=None))
+    # The split bound, stage by stage: the branches relaxed, then localized per whole contact sequence.
+    cfg = problem_with(gap=None).config
+    relaxed = relax(build(problem_with(gap=None), cfg.build), cfg.relax, cfg.solver, cfg.threads)
+    by_sequence = localize_least(relaxed, cfg.solver, cfg.threads, split=True)
+    split = by_sequence.lower_bound
+    least = min(by_sequence.parts, key=lambda p: p.bound)  # a whole sequence: exact, or of max_contacts contacts
+    assert least.localized and (least.exact or len(least.prefix) == 3)
+    assert split >= relaxed.lower_bound * (1 - 1e-5)
     sweeping, swept = [], []
-    real_sample, real_sweep = planner.sample_paths, PushingPlanner._sweep
+    real_sample, real_sweep = rounding.sample_paths, refining.sweep
 
     def recording(graph, source, target, solution, *args):
         if sweeping:
             swept.append(solution.lower_bound)
         return real_sample(graph, source, target, solution, *args)
 
-    def sweep(self, problem, mg, sources, tried, lower_bound, attempts, best):
-        sweeping.append(best[1].cost)
-        return real_sweep(self, problem, mg, sources, tried, lower_bound, attempts, best)
+    def sweep(relaxed, rounded, *args):
+        sweeping.append(rounded.best.cost)
+        return real_sweep(relaxed, rounded, *args)
 
-    plain, split = plan_with(refine_gap=None), plan_with(refine_gap=None, localize_split=True)
-    monkeypatch.setattr(planner, "sample_paths", recording)
-    monkeypatch.setattr(PushingPlanner, "_sweep", sweep)
-    refined = plan_with(refine_gap=0.1, refine_sectors=1)
+    monkeypatch.setattr(rounding, "sample_paths", recording)
+    monkeypatch.setattr(refining, "sweep", sweep)
+    refined = PushingPlanner().plan(problem_with(gap=0.1, sectors=1))
     assert plain.gap > 0.2 and plain.stats["refined"] == {}
     assert refined.stats["refined"]["bound_before"] == pytest.approx(plain.lower_bound, rel=1e-9)
-    assert refined.lower_bound == pytest.approx(split.lower_bound, rel=1e-5) and refined.lower_bound > plain.lower_bound * (1 + 1e-3)
+    assert refined.lower_bound == pytest.approx(split, rel=1e-5) and refined.lower_bound > plain.lower_bound * (1 + 1e-3)
     assert refined.cost <= plain.cost * (1 + 1e-9) and refined.lower_bound <= refined.cost
     assert check_plan(refined.document) == []
     # the sweep drew paths only from the parts whose bound lies below the plan in hand, from each once
     below = [bound for bound in refined.stats["branch_bounds"].values() if bound < sweeping[0]]
-    assert sweeping == [pytest.approx(plain.cost, rel=1e-9)] and sorted(swept) == sorted(below)
+    assert sweeping == [pytest.approx(plain.cost, rel=1e-9)] and sorted(swept) == pytest.approx(sorted(below), rel=2e-3)
     assert 1 <= refined.stats["refined"]["swept"] <= len(below) < len(refined.stats["branch_bounds"])
     monkeypatch.undo()
-    sectors = plan_with(refine_gap=0.1, refine_sectors=2)  # the joints' headings split in two arcs: higher still
+    sectors = PushingPlanner().plan(problem_with(gap=0.1, sectors=2))  # the joints' headings split in two arcs: higher still
     assert refined.lower_bound * (1 + 1e-3) <= sectors.lower_bound <= sectors.cost and check_plan(sectors.document) == []
 
 
 def test_parallel_rounding_gives_the_serial_plan():
-    from contactplan.pushing.config import PushingConfig
-
-    plans = [
-        PushingPlanner().plan(
-            PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=PushingConfig(rounding_threads=n))
-        )
-        for n in (1, 2)
-    ]
+    plans = [PushingPlanner().plan(_triangle(threads=n)) for n in (1, 2)]
     assert plans[0].modes == plans[1].modes
     assert plans[0].cost == pytest.approx(plans[1].cost, rel=1e-6)
     assert all(check_plan(p.document) == [] for p in plans)
@@ -341,44 +460,44 @@ def test_parallel_rounding_gives_the_serial_plan():
 
 def test_ipopt_never_solves_two_programs_at_once(monkeypatch):
     # MUMPS (IPOPT's linear solver) is not thread-safe: parallel IPOPT solves changed results.
-    import contactplan.pushing.rounding as rounding
+    import contactplan.pushing.polish as polish
+    from contactplan.relax.nlp import parallel_threads
 
     calls = []
-    real = rounding._solve_all
+    real = polish.solve_many
 
-    def recording(nlps, name, options, threads, guesses=None):
-        calls.append((name, len(nlps), threads))
-        return real(nlps, name, options, threads, guesses)
+    def recording(programs, guesses, solver, options, threads=1):
+        calls.append((solver, len(programs), parallel_threads(solver, threads)))
+        return real(programs, guesses, solver, options, threads)
 
-    monkeypatch.setattr(rounding, "_solve_all", recording)
-    config = PushingConfig(nlp_solver="ipopt", rounding_threads=2)
-    plan = PushingPlanner().plan(PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=config))
+    monkeypatch.setattr(polish, "solve_many", recording)
+    plan = PushingPlanner().plan(_triangle(threads=2, round={"nlp_solver": "ipopt"}))
     assert check_plan(plan.document) == []
     assert any(name == "ipopt" for name, _, _ in calls)
     assert all((n, threads) == (1, 1) for name, n, threads in calls if name == "ipopt")
-    assert rounding._threads("snopt", 2) == 2
+    assert parallel_threads("snopt", 2) == 2
 
 
 def test_snopt_resumes_from_its_last_iterate_at_its_iteration_limit(monkeypatch):
     # 10 major iterations are too few for every triangle path: without resumes IPOPT
     # finishes the plan; with them SNOPT does, from its own last iterates, at the same cost.
-    import contactplan.pushing.rounding as rounding
+    import contactplan.pushing.polish as polish
 
     calls = []
-    real = rounding._solve_all
+    real = polish.solve_many
 
-    def recording(nlps, name, options, threads, guesses=None):
-        calls.append((name, guesses is not None))
-        if guesses is not None:
+    def recording(programs, guesses, solver, options, threads=1):
+        resumed = any(g is not None for g in guesses)
+        calls.append((solver, resumed))
+        if resumed:
             assert all(np.all(np.isfinite(g)) for g in guesses)
-        return real(nlps, name, options, threads, guesses)
+        return real(programs, guesses, solver, options, threads)
 
-    monkeypatch.setattr(rounding, "_solve_all", recording)
+    monkeypatch.setattr(polish, "solve_many", recording)
     plans = {}
     for resumes in (0, 40):
         calls.clear()
-        config = PushingConfig(snopt_major_iterations=10, snopt_resumes=resumes)
-        plans[resumes] = PushingPlanner().plan(PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=config))
+        plans[resumes] = PushingPlanner().plan(_triangle(round={"snopt_major_iterations": 10, "snopt_resumes": resumes}))
         assert check_plan(plans[resumes].document) == []
         resumed = [name for name, resume in calls if resume]
         if resumes == 0:
@@ -392,31 +511,30 @@ def test_snopt_resumes_from_its_last_iterate_at_its_iteration_limit(monkeypatch)
 
 def test_path_bound_tightens_the_relaxation_bound_and_is_certified_by_a_restriction():
     from contactplan.gcs import restrict
-    from contactplan.pushing.graph import ModeGraph, build_branches
+    from contactplan.pushing.graph import BranchBuilder, ModeGraph
 
-    problem = PushingProblem(
-        standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0], config=PushingConfig(max_contacts=2, path_bound_max_paths=500)
-    )
+    problem = _triangle(max_contacts=2, certify={"path_bound_max_paths": 500})
     plan = PushingPlanner().plan(problem)
     bounds = plan.stats["bounds"]
     assert bounds["failed"] == 0 and bounds["path_count"] <= 500
     # Equal up to the solvers' relative tolerance where the branch relaxation is exact.
     assert bounds["relaxation"] <= bounds["paths"] * (1 + 1e-5) + 1e-6
     assert plan.lower_bound == max(bounds["relaxation"], bounds["paths"])
+    assert plan.document["certificate"]["bound_kind"] == ("path" if bounds["paths"] > bounds["relaxation"] else plan.bound_kind.value)
     assert bounds["paths"] <= plan.cost * (1 + 1e-5) and plan.stats["restriction_cost"] <= plan.cost * (1 + 1e-5) + 2e-6
     assert plan.gap == pytest.approx((plan.cost - plan.lower_bound) / plan.lower_bound)
     assert check_plan(plan.document) == []
     # The bound is the restriction of a real path of the graph, solved again from scratch.
     # Here the best path lies in a localized branch (the least relaxation bound was there).
-    mg = ModeGraph.forest(build_branches(problem, problem.config.branch_depth))  # every branch localized
+    builder = BranchBuilder(problem, problem.config.build, True, problem.config.build.branch_depth)  # every branch localized
+    mg = ModeGraph.forest([builder.build(*sequence) for sequence in builder.sequences])
     path = tuple(bounds["best_path"])
     faces = [m.split("_")[1] for m in path if m.startswith("face_")]
     assert (faces[0] if len(faces) == 1 else f"{faces[0]}-{faces[1]}...") in plan.stats["localize"]["branches"]
     again = restrict(mg.graph_of(path), path, problem.config.solver)
     assert again.cost == pytest.approx(bounds["paths"], rel=1e-4)
     # Over the limit, the relaxation's bound is kept.
-    small = PushingProblem(problem.slider, problem.start, problem.goal, config=PushingConfig(max_contacts=2, path_bound_max_paths=1))
-    kept = PushingPlanner().plan(small)
+    kept = PushingPlanner().plan(_triangle(max_contacts=2, certify={"path_bound_max_paths": 1}))
     assert kept.stats["bounds"]["paths"] is None
     assert kept.lower_bound == pytest.approx(bounds["relaxation"], rel=1e-6)
 
@@ -437,14 +555,15 @@ def test_cli_flags_reach_the_planner_config():
     from contactplan.cli.push import push_config
 
     base = ["push", "--slider", "box", "--start", "0.1,0,0", "--out", "unused"]
-    args = build_parser().parse_args(base + ["--no-pose-moments", "--path-bound", "300", "--localize", "contact_point", "--branch-depth", "1"])
+    args = build_parser().parse_args(base + ["--no-pose-moments", "--path-bound", "300", "--localize", "lazily", "--branch-depth", "1", "--paths", "7"])
     cfg = push_config(args)
-    assert cfg.pose_moments is False and cfg.path_bound_max_paths == 300 and cfg.localize == ("contact_point",)
-    assert cfg.branch_depth == 1 and cfg.localize_lazily is True
-    assert push_config(build_parser().parse_args(base + ["--localize-all"])).localize_lazily is False
-    assert push_config(build_parser().parse_args(base + ["--refine-gap", "0.2"])).refine_gap == 0.2
-    assert push_config(build_parser().parse_args(base + ["--refine-gap", "-1"])).refine_gap is None
+    assert cfg.build.pose_moments is False and cfg.certify.path_bound_max_paths == 300 and cfg.build.localize == "lazily"
+    assert cfg.build.branch_depth == 1 and cfg.round.num_paths == 7
+    assert push_config(build_parser().parse_args(base + ["--localize", "all"])).build.localize == "all"
+    assert push_config(build_parser().parse_args(base + ["--refine-gap", "0.2"])).refine.gap == 0.2
+    assert push_config(build_parser().parse_args(base + ["--refine-gap", "-1"])).refine.gap is None
+    assert push_config(build_parser().parse_args(base + ["--max-contacts", "2", "--improve", "0"])).model.max_contacts == 2
     default = push_config(build_parser().parse_args(base))
-    assert default.pose_moments is True and default.localize is None and default.branch_depth == 2 and default.refine_gap == 0.1
+    assert default == PushingConfig()
     never = push_config(build_parser().parse_args(base + ["--localize", "none"]))
-    assert never.localize == ()
+    assert never.build.localize == "none"

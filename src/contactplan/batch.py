@@ -126,12 +126,9 @@ def run_batch(
     from tqdm import tqdm
 
     threads = max(1, (os.cpu_count() or 1) // max(1, workers))
-    if config.rounding_threads > threads or config.relaxation_threads > threads:
-        log.info(
-            "%d workers: relaxing and rounding with %d thread(s) each instead of %d and %d",
-            workers, threads, config.relaxation_threads, config.rounding_threads,
-        )
-        config = replace(config, rounding_threads=min(threads, config.rounding_threads), relaxation_threads=min(threads, config.relaxation_threads))
+    if config.threads > threads:
+        log.info("%d workers: solving with %d thread(s) each instead of %d", workers, threads, config.threads)
+        config = replace(config, threads=threads)
     descriptions, instances = load_instances(path)
     instances = select_instances(instances, sliders, limit)
     out = Path(out_dir) if out_dir is not None else None

@@ -13,8 +13,6 @@ log = logging.getLogger("contactplan")
 
 
 def add_parser(sub) -> None:
-    from contactplan.pushing.config import LOCALIZABLE
-
     p = sub.add_parser("push", help="plan a planar push (GCS over contact modes)")
     what = p.add_mutually_exclusive_group(required=True)
     what.add_argument("--slider", help="shipped slider: box, sugar_box, triangle, convex_4, convex_5, tee")
@@ -27,7 +25,6 @@ def add_parser(sub) -> None:
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--solver", default="clarabel", choices=["clarabel", "scs", "csdp", "mosek"])
     p.add_argument("--paths", type=int, default=None, help="candidate paths to round (default 5)")
-    p.add_argument("--layout", choices=["tree", "layered", "exits", "regions"], default=None, help="graph layout (default tree)")
     p.add_argument(
         "--max-contacts", type=int, default=None, help="face contacts a plan may make (default: 3, or 2 for sliders with many faces)"
     )
@@ -51,14 +48,9 @@ def add_parser(sub) -> None:
         help="link consecutive modes by the mean slider pose only, not its second moments (looser, faster)",
     )
     p.add_argument(
-        "--localize", nargs="+", choices=LOCALIZABLE + ("none",), default=None, metavar="VARIABLE",
-        help="tighten the face modes' SDP with the localizing matrices of these bounded variables "
-        "(contact_point, normal_force; tighter bounds, 3-7x the solve time of a localized graph; 'none': never; "
-        "default: the contact point where the tree is relaxed in branches)",
-    )
-    p.add_argument(
-        "--localize-all", action="store_true",
-        help="localize every branch up front instead of only those holding the least bound (the same bound, slower)",
+        "--localize", choices=("lazily", "all", "none"), default=None,
+        help="tighten the face modes' SDP with the localizing matrices of the contact point: 'lazily' (default) "
+        "in the branches holding the least bound, 'all' in every branch up front (the same bound, slower), 'none'",
     )
     p.add_argument(
         "--branch-depth", type=int, default=None, metavar="N",
@@ -68,35 +60,34 @@ def add_parser(sub) -> None:
     p.add_argument("--workers", type=int, default=1, help="batch: parallel worker processes")
 
 
+def _given(**values) -> dict:
+    return {name: value for name, value in values.items() if value is not None}
+
+
 def push_config(args):
+    from dataclasses import replace
+
     from contactplan.pushing.config import PushingConfig
     from contactplan.relax.relaxation import RelaxationOptions
     from contactplan.relax.solvers import SolverChoice
 
-    kwargs = {"solver": SolverChoice(args.solver)}
-    if args.paths is not None:
-        kwargs["num_paths"] = args.paths
-    if args.layout is not None:
-        kwargs["graph_layout"] = args.layout
-    if args.max_contacts is not None:
-        kwargs["max_contacts"] = args.max_contacts
-    if args.improve is not None:
-        kwargs["improvement_rounds"] = args.improve
-    if args.refine_gap is not None:
-        kwargs["refine_gap"] = None if args.refine_gap < 0 else args.refine_gap
-    if args.path_bound is not None:
-        kwargs["path_bound_max_paths"] = args.path_bound
-    if args.dense:
-        kwargs["relaxation"] = RelaxationOptions(sparsity="dense")
-    if args.no_pose_moments:
-        kwargs["pose_moments"] = False
-    if args.localize:
-        kwargs["localize"] = () if args.localize == ["none"] else tuple(args.localize)
-    if args.branch_depth is not None:
-        kwargs["branch_depth"] = args.branch_depth
-    if args.localize_all:
-        kwargs["localize_lazily"] = False
-    return PushingConfig(**kwargs)
+    config = PushingConfig(solver=SolverChoice(args.solver))
+    stages = {
+        "model": _given(max_contacts=args.max_contacts),
+        "build": _given(
+            branch_depth=args.branch_depth,
+            localize=args.localize,
+            relaxation=RelaxationOptions(sparsity="dense") if args.dense else None,
+            pose_moments=False if args.no_pose_moments else None,
+        ),
+        "round": _given(num_paths=args.paths, improvement_rounds=args.improve),
+        "refine": {} if args.refine_gap is None else {"gap": None if args.refine_gap < 0 else args.refine_gap},
+        "certify": _given(path_bound_max_paths=args.path_bound),
+    }
+    for stage, values in stages.items():
+        if values:
+            config = replace(config, **{stage: replace(getattr(config, stage), **values)})
+    return config
 
 
 def run(args) -> int:

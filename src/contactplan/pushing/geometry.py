@@ -24,6 +24,17 @@ def _cross(a: np.ndarray, b: np.ndarray) -> float | np.ndarray:
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
+def rotation_matrix(c, s) -> np.ndarray:
+    """[[c, −s], [s, c]]: the rotation of cosine ``c`` and sine ``s`` (numbers or pydrake
+    expressions)."""
+    return np.array([[c, -s], [s, c]])
+
+
+def rotation(theta: float) -> np.ndarray:
+    """R(θ), e.g. R_WS of a slider at heading θ."""
+    return rotation_matrix(np.cos(theta), np.sin(theta))
+
+
 def signed_area(vertices: np.ndarray) -> float:
     """Shoelace area: positive for counter-clockwise vertices."""
     v = np.asarray(vertices, dtype=float)
@@ -193,9 +204,7 @@ class Slider:
 
     def vertices_world(self, pose: np.ndarray) -> np.ndarray:
         """Outline vertices in W for the slider pose (x, y, θ)."""
-        c, s = np.cos(pose[2]), np.sin(pose[2])
-        R = np.array([[c, -s], [s, c]])
-        return self.outline @ R.T + np.asarray(pose[:2])
+        return self.outline @ rotation(pose[2]).T + np.asarray(pose[:2])
 
     def to_json(self) -> dict:
         return {

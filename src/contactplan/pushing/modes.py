@@ -38,6 +38,7 @@ import numpy as np
 
 from contactplan.errors import InputError
 from contactplan.pushing.config import CostConfig
+from contactplan.pushing.geometry import rotation_matrix
 from contactplan.pushing.regions import Region
 
 PORT_SIZE = 6
@@ -100,10 +101,6 @@ def pose_moments(pose, moment) -> np.ndarray:
         [moment(pose[i], pose[j]) if _is_variable(pose[i]) else float(pose[i]) * float(pose[j]) for i, j in POSE_MOMENT_PAIRS],
         dtype=object,
     )
-
-
-def _rot(c, s) -> np.ndarray:
-    return np.array([[c, -s], [s, c]])
 
 
 @dataclass
@@ -253,9 +250,9 @@ class FaceContactMode:
             prog.AddLinearConstraint(lam[k, 1] <= self.mu * lam[k, 0])
             prog.AddLinearConstraint(-lam[k, 1] <= self.mu * lam[k, 0])
             f_S = self.force_in_slider_frame(lam[k])
-            rotation = _rot(c[k], s[k])
+            rotation = rotation_matrix(c[k], s[k])
             if self.integration == "trapezoidal":
-                rotation = 0.5 * (rotation + _rot(c[k + 1], s[k + 1]))
+                rotation = 0.5 * (rotation + rotation_matrix(c[k + 1], s[k + 1]))
             step = rotation @ f_S
             for d in range(2):
                 _constrain(prog, p[k + 1, d] - p[k, d] - step[d], 0.0, 0.0, "dynamics")
@@ -271,7 +268,7 @@ class FaceContactMode:
     @staticmethod
     def _add_redundant(prog, p, c, s, f_S, k) -> None:
         dp = np.array([p[k + 1, 0] - p[k, 0], p[k + 1, 1] - p[k, 1]])
-        back = _rot(c[k], s[k]).T @ dp
+        back = rotation_matrix(c[k], s[k]).T @ dp
         for d in range(2):
             _constrain(prog, back[d] - f_S[d], 0.0, 0.0, "redundant")
         norm_gap = dp[0] * dp[0] + dp[1] * dp[1] - f_S[0] * f_S[0] - f_S[1] * f_S[1]
@@ -288,15 +285,10 @@ class FaceContactMode:
         w = self.costs
         return w.w_vertex * total / len(self.vertices) + w.w_force * (lam[k, 0] ** 2 + lam[k, 1] ** 2)
 
-    def localizable(self, v: FaceVariables) -> dict[str, list[tuple[object, tuple[float, float]]]]:
-        """Bounded variables whose localizing matrices may tighten the relaxation
-        (:func:`contactplan.relax.localizing.localize_bounded`), with their bounds:
-        ``"contact_point"`` -- a in the contact range; ``"normal_force"`` -- each λ_n,k in
-        [0, max_force]."""
-        return {
-            "contact_point": [(v.a, tuple(self.contact_range))],
-            "normal_force": [(v.lam[k, 0], (0.0, self.max_force)) for k in range(self.num_knots - 1)],
-        }
+    def localizable(self, v: FaceVariables) -> tuple[object, tuple[float, float]]:
+        """The contact point a and its bounds [a_lo, a_hi], whose localizing matrices
+        tighten the relaxation (:func:`contactplan.relax.localizing.localize_bounded`)."""
+        return v.a, tuple(self.contact_range)
 
     def groups(self, v: FaceVariables) -> list[list]:
         """Band sparsity: the variables of each consecutive knot pair, plus a."""

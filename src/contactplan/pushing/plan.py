@@ -8,14 +8,15 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
 from contactplan.errors import InputError
-from contactplan.pushing.modes import FaceContactMode
-from contactplan.pushing.problem import PushingProblem, rotation
+from contactplan.pushing.geometry import rotation
+from contactplan.pushing.modes import FaceContactMode, NonCollisionMode
+from contactplan.pushing.problem import PushingProblem
 
 PLAN_FORMAT = "contactplan.pushing.plan/1"
 _ZERO_FORCE = 1e-5  # non-dimensional; the slider then moves < 1e-6 m
@@ -117,7 +118,7 @@ def problem_header(problem: PushingProblem) -> dict:
         "pusher_radius": ph.pusher_radius_m,
         "friction": {"table": ph.friction_table, "pusher": ph.friction_pusher},
         "limit_surface": {"f_max": ls.f_max, "tau_max": ls.tau_max},
-        "integration": problem.config.integration,
+        "integration": problem.config.model.integration,
         "start": problem.start.tolist(),
         "goal": problem.goal.tolist(),
         "pusher_start": problem.pusher_start.tolist(),
@@ -165,9 +166,55 @@ def physical_knots(problem: PushingProblem, modes: dict, values: dict, path: tup
     raw[0] = (raw[0][0], problem.start.copy(), problem.pusher_start.copy(), raw[0][3], raw[0][4])
     raw[-1] = (raw[-1][0], goal, problem.pusher_goal.copy(), raw[-1][3], raw[-1][4])
     knots, t = [], 0.0
-    speed = problem.config.pusher_speed_mps
+    speed = problem.config.model.pusher_speed_mps
     for k, (name, pose, pusher, force, face) in enumerate(raw):
         if k > 0:
             t += float(np.linalg.norm(pusher - raw[k - 1][2])) / speed
         knots.append(Knot(t, name, tuple(map(float, pose)), tuple(map(float, pusher)), tuple(map(float, force)), face))
     return knots
+
+
+def problem_class(problem: PushingProblem) -> dict:
+    """What a lower bound of ``problem`` certifies: the plans of at most ``max_contacts``
+    sticking contacts, each of ``knots_per_contact`` knots with its contact point
+    ``contact_margin_m`` in from the face ends and steps within the rotation and translation
+    limits, joined by pusher routes at most ``route_slack`` regions longer than the
+    shortest, under the stated integration rule, friction and cost weights."""
+    model, physics = problem.config.model, problem.config.physics
+    return {
+        "max_contacts": problem.max_contacts,
+        "contact_modes": "sticking",
+        "contact_margin_m": model.contact_margin_m,
+        "knots_per_contact": model.knots_per_contact,
+        "free_steps": model.free_steps,
+        "route_slack": model.route_slack,
+        "max_step_rotation_rad": model.max_step_rotation_rad,
+        "max_step_translation_m": model.max_step_translation_m,
+        "workspace_m": model.workspace_m,
+        "integration": model.integration,
+        "friction": {"table": physics.friction_table, "pusher": physics.friction_pusher},
+        "cost_weights": asdict(problem.config.costs),
+    }
+
+
+def distance_faces(modes: dict, path: tuple[str, ...]) -> dict[str, int]:
+    """{non-collision mode on ``path``: the face of the outline whose line its cost's
+    distance term φ measures} (the first face of its region; PLAN_FORMAT.md, cost)."""
+    return {name: int(modes[name].region.faces[0]) for name in path[1:-1] if isinstance(modes[name], NonCollisionMode)}
+
+
+def plan_document(problem: PushingProblem, modes: dict, polished, lower_bound: float | None, certificate: dict) -> dict:
+    """The plan file of the polished path ``polished`` (a
+    :class:`~contactplan.pushing.polish.PolishedPath`) with ``lower_bound`` (None: no bound
+    claimed yet) and ``certificate`` (PLAN_FORMAT.md)."""
+    knots = physical_knots(problem, modes, polished.values, polished.path)
+    gap = None if lower_bound is None else (polished.cost - lower_bound) / abs(lower_bound)
+    return {
+        **problem_header(problem),
+        "lower_bound": lower_bound,
+        "cost": polished.cost,
+        "gap": gap,
+        "modes": list(polished.path[1:-1]),
+        "knots": [k.to_json() for k in knots],
+        "certificate": certificate,
+    }

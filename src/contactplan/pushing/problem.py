@@ -9,8 +9,11 @@ import numpy as np
 
 from contactplan.errors import InputError, check_finite
 from contactplan.pushing.config import PushingConfig
-from contactplan.pushing.geometry import Slider
+from contactplan.pushing.geometry import Slider, rotation
 from contactplan.pushing.limit_surface import LimitSurface
+from contactplan.pushing.regions import Region, collision_free_regions, contact_range
+
+__all__ = ["PushingProblem", "face_histories", "rotation"]
 
 
 def _pose(name: str, value, size: int) -> np.ndarray:
@@ -24,10 +27,9 @@ def _pose(name: str, value, size: int) -> np.ndarray:
     return arr
 
 
-def rotation(theta: float) -> np.ndarray:
-    """R_WS(θ)."""
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s], [s, c]])
+def face_histories(num_faces: int, contacts: int) -> int:
+    """Σ_{k=1..K} F (F − 1)^{k−1}: sequences of up to K contacts, no face twice in a row."""
+    return sum(num_faces * (num_faces - 1) ** (k - 1) for k in range(1, contacts + 1))
 
 
 @dataclass(frozen=True)
@@ -54,13 +56,13 @@ class PushingProblem:
         object.__setattr__(self, "pusher_start", _pose("pusher start", self.pusher_start, 2))
         goal = self.pusher_start if self.pusher_goal is None else self.pusher_goal
         object.__setattr__(self, "pusher_goal", _pose("pusher goal", goal, 2))
-        half = 0.5 * self.config.workspace_m
+        half = 0.5 * self.config.model.workspace_m
         for label, pose in (("start", self.start), ("goal", self.goal)):
             corners = self.slider.vertices_world(pose)
             if np.any(np.abs(corners) > half + 1e-6):
                 raise InputError(
                     f"{label} pose {pose.tolist()} puts the slider outside the "
-                    f"{self.config.workspace_m} m workspace (|x|, |y| ≤ {half})."
+                    f"{self.config.model.workspace_m} m workspace (|x|, |y| ≤ {half})."
                 )
         for label, pose, point in (
             ("start", self.start, self.pusher_start),
@@ -106,3 +108,36 @@ class PushingProblem:
             self.slider.circumradius + 3 * self.config.physics.pusher_radius_m,
         )
         return float(reach + 0.05)
+
+    @cached_property
+    def regions(self) -> tuple[Region, ...]:
+        """The collision-free regions of the pusher centre around the slider (S, metres)."""
+        radius = self.config.physics.pusher_radius_m
+        return tuple(collision_free_regions(self.slider, radius, self.region_half_side_m))
+
+    @cached_property
+    def contact_faces(self) -> dict[int, tuple[float, float]]:
+        """{face i: contact range [a_lo, a_hi]} of the faces the pusher can touch (a range
+        ``contact_margin_m`` in from the face ends) and reach (a region lies in front).
+
+        Raises:
+            InputError: no face can be touched.
+        """
+        radius, margin = self.config.physics.pusher_radius_m, self.config.model.contact_margin_m
+        fronts = {f for region in self.regions for f in region.faces}
+        spans = {i: contact_range(self.slider, i, radius, margin) for i in range(self.slider.num_faces)}
+        faces = {i: span for i, span in spans.items() if span is not None and i in fronts}
+        if not faces:
+            raise InputError(f"no face of slider {self.slider.name!r} can be touched by a pusher of radius {radius} m.")
+        return faces
+
+    @cached_property
+    def max_contacts(self) -> int:
+        """The contacts a plan may make: ``model.max_contacts``, or where that is None the
+        largest K ≤ 3 whose tree has at most ``model.max_histories`` contact histories
+        (:func:`face_histories` of the :attr:`contact_faces`)."""
+        model = self.config.model
+        if model.max_contacts is not None:
+            return model.max_contacts
+        fitting = [k for k in (1, 2, 3) if face_histories(len(self.contact_faces), k) <= model.max_histories]
+        return max(fitting, default=1)

@@ -1,16 +1,15 @@
-"""Local polish of a path: the original non-convex program, warm-started.
+"""Stage 3, round: plans drawn from the relaxation.
 
-On a fixed mode sequence the planning problem is the chain of every mode's QCQP
-(bilinear dynamics, SO(2) constraints) joined by continuity of the ports. It is solved
-with SNOPT (IPOPT as fallback) from the first moments of the convex restriction on the
-same path, which is what makes a local solver reliable here.
-
-The restriction is loose where the relaxed (c, s) fall well inside the unit circle
-(c² + s² down to 0.05 at interior knots), and from such a start SNOPT may declare a
-feasible path infeasible within a few iterations; its verdict is therefore checked by
-the fallback, on a smaller iteration budget since most such paths are indeed
-infeasible. Where SNOPT instead stalls at its iteration limit, it first resumes from its
-own last iterate (a fresh quasi-Newton model often gets it moving again).
+Paths are drawn from the relaxed flows of the parts in the order of their bounds
+(randomized rounding, :func:`~contactplan.gcs.shortest_path.sample_paths`); on each, the convex
+restriction in the plain branch gives a lower bound R_p on the path's cost and a warm start,
+and the local NLP on the original program (:mod:`contactplan.pushing.polish`) a plan, which
+the independent checker must accept. A path whose restriction costs at least the best plan in
+hand cannot hold a cheaper one and is not polished. If no drawn path rounds, more are drawn;
+then (``exclusion_rounds``), and while the gap exceeds ``improvement_gap``
+(``improvement_rounds``), the relaxation is solved again without the last contacts of the
+paths tried, so that the flows move to other contact sequences. None of this changes the
+lower bound.
 """
 
 from __future__ import annotations
@@ -21,234 +20,226 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from contactplan.gcs.shortest_path import PathCandidate
-from contactplan.pushing.graph import SOURCE, TARGET, ModeGraph
-from contactplan.pushing.modes import FaceContactMode
-from contactplan.pushing.problem import PushingProblem
-from contactplan.relax.solvers import status_name
+from contactplan.errors import SolverError
+from contactplan.gcs.shortest_path import PathCandidate, restrict_all, sample_paths, solve_relaxations
+from contactplan.pushing.bounds import Relaxed
+from contactplan.pushing.certificate_terms import status_label
+from contactplan.pushing.checker import check_plan
+from contactplan.pushing.config import RoundOptions
+from contactplan.pushing.graph import SOURCE, TARGET, plain_path
+from contactplan.pushing.plan import distance_faces, plan_document, problem_class
+from contactplan.pushing.polish import PolishedPath, polish_all
+from contactplan.relax.nlp import NlpStatus
+from contactplan.relax.solvers import SolverChoice
 
 log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
-class PolishedPath:
-    """Result of the local NLP on one path.
+class Candidate:
+    """One path tried, and what came of it.
 
     Attributes:
         path: vertex names, source and target included.
-        success: the NLP converged to a feasible point.
-        cost: its objective value (inf on failure).
-        status: solver status.
-        solver: the NLP solver that produced it.
-        values: {mode name: {variable name: array}} in non-dimensional units.
-        solve_time_s: wall-clock time.
+        restriction_status: solver status of its convex restriction.
+        restriction_cost: the restriction's cost (None where it failed).
+        nlp_solver, nlp_status, nlp_cost: the local NLP's outcome (None where not run).
+        checker_violations: violations the checker found in its plan (None where not checked).
     """
 
     path: tuple[str, ...]
-    success: bool
-    cost: float
-    status: str
-    solver: str
-    values: dict[str, dict[str, np.ndarray]]
-    solve_time_s: float
+    restriction_status: str
+    restriction_cost: float | None
+    nlp_solver: str | None = None
+    nlp_status: NlpStatus | None = None
+    nlp_cost: float | None = None
+    checker_violations: int | None = None
+
+    def to_json(self) -> dict:
+        out: dict = {"path": list(self.path), "restriction": self.restriction_status}
+        if self.restriction_cost is not None:
+            out["restriction_cost"] = self.restriction_cost
+        if self.nlp_status is not None:
+            out.update(nlp=f"{self.nlp_solver}:{self.nlp_status.value}", nlp_cost=self.nlp_cost)
+        if self.checker_violations is not None:
+            out["checker_violations"] = self.checker_violations
+        return out
 
 
-def _evaluate(get, values) -> np.ndarray:
-    """Values of an array of decision variables and numbers (fixed knots)."""
-    from pydrake.symbolic import Variable
+@dataclass(frozen=True)
+class RoundedPlan:
+    """The best plan found: its path's restriction, the polished path and its plan file
+    (without a lower bound; the certify stage adds it)."""
 
-    array = np.asarray(values, dtype=object)
-    flat = [float(get(v)) if isinstance(v, Variable) else float(v) for v in array.ravel()]
-    return np.array(flat).reshape(array.shape)
+    restriction: PathCandidate
+    polished: PolishedPath
+    document: dict
 
-
-def _named_values(mode, variables, get) -> dict[str, np.ndarray]:
-    names = ("p", "c", "s", "lam", "a") if isinstance(mode, FaceContactMode) else ("p", "c", "s", "q")
-    return {name: _evaluate(get, np.atleast_1d(getattr(variables, name))) for name in names}
-
-
-IPOPT_FALLBACK_MAX_ITER = 500
-"""IPOPT iterations after SNOPT stopped without converging (iteration limit, numerical
-trouble). IPOPT's default of 3000 took up to 20 s on hopeless paths; this cap changed no
-plan on the public box and tee instances."""
-IPOPT_RECHECK_MAX_ITER = 200
-"""IPOPT iterations after SNOPT declared the path infeasible: where IPOPT then finds a
-plan it needs fewer, and a truly infeasible path costs at most ~0.5 s."""
+    @property
+    def cost(self) -> float:
+        return self.polished.cost
 
 
-def _snopt_options(major_iterations: int):
-    """SNOPT options: tight tolerances (the plan must pass the checker) and at most
-    ``major_iterations`` major iterations (``PushingConfig.snopt_major_iterations``)."""
-    from pydrake.solvers import SnoptSolver, SolverOptions
+@dataclass(frozen=True)
+class Rounded:
+    """Stage 3's result.
 
-    options = SolverOptions()
-    options.SetOption(SnoptSolver.id(), "Major feasibility tolerance", 1e-9)
-    options.SetOption(SnoptSolver.id(), "Major optimality tolerance", 1e-7)
-    options.SetOption(SnoptSolver.id(), "Major iterations limit", major_iterations)
-    return options
-
-
-def _ipopt_options(max_iter: int | None):
-    """IPOPT options; ``max_iter`` None keeps IPOPT's own limit."""
-    from pydrake.solvers import IpoptSolver, SolverOptions
-
-    options = SolverOptions()
-    options.SetOption(IpoptSolver.id(), "tol", 1e-9)
-    options.SetOption(IpoptSolver.id(), "print_level", 0)
-    if max_iter is not None:
-        options.SetOption(IpoptSolver.id(), "max_iter", max_iter)
-    return options
-
-
-def _solvers(preferred: str):
-    """The available NLP solvers as (name, solver), ``preferred`` first."""
-    from pydrake.solvers import IpoptSolver, SnoptSolver
-
-    order = [("snopt", SnoptSolver()), ("ipopt", IpoptSolver())]
-    if preferred == "ipopt":
-        order.reverse()
-    return [(n, s) for n, s in order if s.available() and s.enabled()]
-
-
-def _options(name: str, previous_status: str | None, snopt_major_iterations: int):
-    """Options of solver ``name``, given the status of the solver tried before it (if any).
-
-    IPOPT as fallback gets a bounded iteration budget (see ``IPOPT_*_MAX_ITER``).
+    Attributes:
+        best: the cheapest checker-valid plan (None if no path rounded).
+        candidates: every path tried, in order.
+        tried: the paths tried (as paths of the plain graphs).
+        improvement_rounds: improvement rounds run.
+        time_s: wall-clock time of the stage.
     """
-    if name == "snopt":
-        return _snopt_options(snopt_major_iterations)
-    if previous_status is None:
-        return _ipopt_options(None)
-    recheck = previous_status == "InfeasibleConstraints"
-    return _ipopt_options(IPOPT_RECHECK_MAX_ITER if recheck else IPOPT_FALLBACK_MAX_ITER)
+
+    best: RoundedPlan | None
+    candidates: tuple[Candidate, ...]
+    tried: frozenset[tuple[str, ...]]
+    improvement_rounds: int
+    time_s: float
 
 
-@dataclass
-class _Nlp:
-    """The original program on one path, with its variables per mode."""
-
-    path: tuple[str, ...]
-    prog: object
-    handles: dict
-    restriction_cost: float
+def gap(cost: float, lower_bound: float) -> float:
+    """(cost − L) / |L|."""
+    return (cost - lower_bound) / abs(lower_bound)
 
 
-def _program(problem: PushingProblem, mg: ModeGraph, candidate: PathCandidate) -> _Nlp:
-    """The chain of the path's mode QCQPs, warm-started from the restriction's values."""
-    from pydrake.solvers import MathematicalProgram
+class _Rounding:
+    """The state of the rounding over its rounds: paths tried, candidates, the best plan."""
 
-    path = candidate.vertices
-    prog = MathematicalProgram()
-    handles = {}
-    for name in path[1:-1]:
-        mode = mg.modes[name]
-        variables = mode.add_to(prog)
-        handles[name] = variables
-        vp = mg.program(name)
-        index = vp.program.FindDecisionVariableIndices(vp.data.flat())
-        prog.SetInitialGuess(variables.flat(), candidate.values[name][index])
-    ends = {
-        SOURCE: problem.port_value(problem.start, problem.pusher_start),
-        TARGET: problem.port_value(problem.goal, problem.pusher_goal),
-    }
-    for u, v in zip(path, path[1:]):
-        left = ends[u] if u == SOURCE else mg.modes[u].ports(handles[u])["last"]
-        right = ends[v] if v == TARGET else mg.modes[v].ports(handles[v])["first"]
-        prog.AddLinearEqualityConstraint(np.array([a - b for a, b in zip(left, right)]), np.zeros(len(left)))
-    return _Nlp(path, prog, handles, candidate.cost)
+    def __init__(self, relaxed: Relaxed, options: RoundOptions, solver: SolverChoice, threads: int, rounded: Rounded | None = None):
+        self.relaxed, self.options, self.solver, self.threads = relaxed, options, solver, threads
+        self.tried = set(rounded.tried) if rounded else set()
+        self.candidates = list(rounded.candidates) if rounded else []
+        self.best = rounded.best if rounded else None
 
+    @property
+    def gap(self) -> float:
+        return gap(self.best.cost, self.relaxed.lower_bound)
 
-THREAD_SAFE_NLP_SOLVERS = ("snopt",)
-"""NLP solvers whose solves may run at the same time. IPOPT's linear solver (MUMPS) is not
-thread-safe: on 13 box rounding programs, 15 of 52 IPOPT results solved two at a time
-differed from the serial ones (other optima, failures), against 0 of 52 for SNOPT."""
+    def drawn(self, graph, solution, count: int, seed: int) -> list[tuple[str, ...]]:
+        """Up to ``count`` distinct untried paths from ``solution``'s flows, most likely first,
+        as paths of the plain graphs (:func:`~contactplan.pushing.graph.plain_path`)."""
+        paths = []
+        for path in map(plain_path, sample_paths(graph, SOURCE, TARGET, solution, count, seed)):
+            if path not in paths and path not in self.tried:
+                paths.append(path)
+        return paths
 
-
-def _threads(solver_name: str, threads: int) -> int:
-    """NLPs of ``solver_name`` to solve at the same time (1 unless it is thread-safe)."""
-    return max(1, threads) if solver_name in THREAD_SAFE_NLP_SOLVERS else 1
-
-
-def _solve_all(nlps: list[_Nlp], solver_name: str, options: list, threads: int, guesses: list | None = None) -> list:
-    """Solve every program with one solver, ``threads`` at a time (Drake's SolveInParallel),
-    from ``guesses`` (default: each program's initial guess, the restriction's values)."""
-    from pydrake.common import Parallelism
-    from pydrake.solvers import IpoptSolver, SnoptSolver, SolveInParallel
-
-    solver_id = {"snopt": SnoptSolver.id(), "ipopt": IpoptSolver.id()}[solver_name]
-    return SolveInParallel(
-        [n.prog for n in nlps],
-        [n.prog.initial_guess() for n in nlps] if guesses is None else guesses,
-        options,
-        [solver_id] * len(nlps),
-        Parallelism(max(1, threads)),
-        True,
-    )
-
-
-def polish_all(
-    problem: PushingProblem, mg: ModeGraph, candidates: list[PathCandidate], bound: float = float("inf")
-) -> list[PolishedPath]:
-    """Solve the original program on each candidate path, warm-started from its restriction.
-
-    Paths go cheapest restriction first, ``config.rounding_threads`` at a time (SNOPT;
-    IPOPT one at a time, see ``THREAD_SAFE_NLP_SOLVERS``), and a path is only solved while
-    its restriction cost (a lower bound on its cost) is below ``bound`` and below the best
-    cost found so far. Where SNOPT stops at its major-iteration limit, it resumes from its
-    last iterate, up to ``config.snopt_resumes`` times, under the same rule. After each
-    batch of the preferred solver, the other one retries, under the same rule, the paths
-    of the batch the first did not converge on, before the next batch: a plan it finds
-    prunes the dearer paths. Returns one :class:`PolishedPath` per candidate, in order.
-    """
-    cfg = problem.config
-    nlps = [_program(problem, mg, c) for c in candidates]
-    results: list = [None] * len(nlps)
-    used: list[str] = [""] * len(nlps)
-    elapsed = [0.0] * len(nlps)
-    solvers = [name for name, _ in _solvers(cfg.nlp_solver)]
-
-    def hopeful(indices: list[int]) -> list[int]:
-        best = min([bound] + [r.get_optimal_cost() for r in results if r is not None and r.is_success()])
-        return [k for k in indices if nlps[k].restriction_cost < best]
-
-    def solve(name: str, batch: list[int], resume: bool = False) -> None:
-        options = [
-            _options(name, None if results[k] is None else status_name(results[k]), cfg.snopt_major_iterations)
-            for k in batch
-        ]
-        guesses = [results[k].GetSolution() for k in batch] if resume else None
-        start = time.perf_counter()
-        solved = _solve_all([nlps[k] for k in batch], name, options, _threads(name, cfg.rounding_threads), guesses)
-        share = (time.perf_counter() - start) / len(batch)
-        for k, result in zip(batch, solved):
-            results[k], used[k] = result, name
-            elapsed[k] += share
-            if not result.is_success():
-                log.debug("NLP: %s stopped with %s on %s", name, status_name(result), nlps[k].path)
-
-    pending = sorted(range(len(nlps)), key=lambda k: nlps[k].restriction_cost)
-    while solvers:
-        batch = hopeful(pending)[: _threads(solvers[0], cfg.rounding_threads)]
-        if not batch:
-            break
-        pending = [k for k in pending if k not in batch]
-        solve(solvers[0], batch)
-        for _ in range(cfg.snopt_resumes if solvers[0] == "snopt" else 0):
-            if not (stalled := hopeful([k for k in batch if status_name(results[k]) == "IterationLimit"])):
+    def round_new(self, flows, budget: int, seed: int) -> None:
+        """Draw up to ``budget`` untried paths from ``flows`` [(graph, solution)], the first
+        graph's first, and round them."""
+        paths: list[tuple[str, ...]] = []
+        for graph, solution in flows:
+            paths += [p for p in self.drawn(graph, solution, budget, seed) if p not in paths]
+            if len(paths) >= budget:
                 break
-            solve("snopt", stalled, resume=True)
-        for name in solvers[1:]:
-            while retry := hopeful([k for k in batch if not results[k].is_success() and used[k] != name]):
-                solve(name, retry[: _threads(name, cfg.rounding_threads)])
-    return [_polished(mg, n, r, u, t) for n, r, u, t in zip(nlps, results, used, elapsed)]
+        self.round(paths[:budget])
+
+    def round(self, paths: list[tuple[str, ...]], limit: int | None = None) -> None:
+        """Restrict, polish and check each path (at most ``limit`` polished, the cheapest
+        restrictions first); keep the best valid plan."""
+        self.tried.update(paths)
+        mg, problem = self.relaxed.graph, self.relaxed.problem
+        restricted = sorted(restrict_all([(mg.graph_of(p), p) for p in paths], self.solver, self.threads), key=lambda c: c.cost)
+        ceiling = self.best.cost if self.best is not None else float("inf")
+        hopeful = [c for c in restricted if np.isfinite(c.cost) and c.cost < ceiling][:limit]
+        polished = dict(zip((c.vertices for c in hopeful), polish_all(problem, mg, hopeful, self.options, self.threads, ceiling)))
+        records = {}
+        for c in restricted:
+            result = polished.get(c.vertices)
+            ran = result is not None and result.status is not NlpStatus.NOT_SOLVED
+            records[c.vertices] = Candidate(
+                c.vertices, status_label(c.status), float(c.cost) if np.isfinite(c.cost) else None,
+                result.solver if ran else None, result.status if ran else None, result.cost if ran else None,
+            )
+        for c in sorted(hopeful, key=lambda c: polished[c.vertices].cost):
+            result = polished[c.vertices]
+            if not result.success or (self.best is not None and result.cost >= self.best.cost):
+                break
+            certificate = {"problem_class": problem_class(problem), "distance_faces": distance_faces(mg.modes, c.vertices)}
+            document = plan_document(problem, mg.modes, result, None, certificate)
+            violations = check_plan(document)
+            records[c.vertices] = _checked(records[c.vertices], len(violations))
+            if violations:
+                log.warning("path %s: plan fails the checker (%s)", c.vertices, violations[0].message)
+                continue
+            self.best = RoundedPlan(c, result, document)
+            break
+        self.candidates += [records[c.vertices] for c in restricted]
+
+    def exclude_tried(self, label: str) -> list:
+        """Relaxed flows of the plain graphs with the last contact of every path tried so far
+        forbidden, [(graph, solution)] least bound first (empty if none is left). The graphs
+        are left with those contacts forbidden until :meth:`allow_all`."""
+        graphs = self.relaxed.graph.graphs
+        for path in self.tried:
+            for name in [name for name in path if name.startswith("face_")][-1:]:
+                for graph in graphs:
+                    if name in graph.vertices:
+                        graph.forbid_entering(name)
+        log.info("rounding: relaxation without the %d contact sequences tried (%s)", len(self.tried), label)
+        try:
+            solutions = solve_relaxations(graphs, SOURCE, TARGET, self.solver, self.threads, preprocessing=False)
+        except SolverError as exc:
+            log.warning("no relaxation left after excluding the paths tried: %s", exc)
+            return []
+        ranked = sorted((s.lower_bound, k) for k, s in enumerate(solutions) if s is not None)
+        if not ranked:
+            log.warning("no relaxation left after excluding the paths tried: every one is infeasible")
+        return [(graphs[k], solutions[k]) for _, k in ranked]
+
+    def allow_all(self) -> None:
+        for graph in self.relaxed.graph.graphs:
+            graph.allow_all()
+
+    def result(self, improvements: int, started: float) -> Rounded:
+        return Rounded(self.best, tuple(self.candidates), frozenset(self.tried), improvements, time.perf_counter() - started)
 
 
-def _polished(mg: ModeGraph, nlp: _Nlp, result, used: str, elapsed: float) -> PolishedPath:
-    if result is None:
-        return PolishedPath(nlp.path, False, float("inf"), "NotSolved", used, {}, elapsed)
-    status = status_name(result)
-    if not result.is_success():
-        log.info("NLP on path %s failed (%s %s)", nlp.path, used, status)
-        return PolishedPath(nlp.path, False, float("inf"), status, used, {}, elapsed)
-    values = {name: _named_values(mg.modes[name], h, result.GetSolution) for name, h in nlp.handles.items()}
-    return PolishedPath(nlp.path, True, float(result.get_optimal_cost()), status, used, values, elapsed)
+def _checked(candidate: Candidate, violations: int) -> Candidate:
+    return Candidate(*[getattr(candidate, f) for f in ("path", "restriction_status", "restriction_cost", "nlp_solver", "nlp_status", "nlp_cost")], violations)
+
+
+def round_plan(relaxed: Relaxed, options: RoundOptions, solver: SolverChoice, threads: int) -> Rounded:
+    """Round the relaxation (module docstring); ``best`` is None if no path rounded."""
+    started = time.perf_counter()
+    state = _Rounding(relaxed, options, solver, threads)
+    flows = [(p.graph, p.solution) for p in relaxed.ranked]
+    budgets = [options.num_paths, 4 * options.num_paths] + [options.num_paths] * options.exclusion_rounds
+    improvements = 0
+    try:
+        for index, budget in enumerate(budgets):
+            if index >= 2 and not (flows := state.exclude_tried(f"exclusion {index - 1}")):
+                break
+            log.info("rounding: sampling up to %d paths (round %d)", budget, index + 1)
+            state.round_new(flows, budget, options.seed + index)
+            if state.best is not None:
+                break
+        while state.best is not None and improvements < options.improvement_rounds and state.gap > options.improvement_gap:
+            improvements += 1
+            log.info("rounding: gap %.1f %% > %.1f %%, looking for a cheaper plan", 100 * state.gap, 100 * options.improvement_gap)
+            if not (flows := state.exclude_tried(f"improvement {improvements}")):
+                break
+            state.round_new(flows, options.num_paths, options.seed + len(budgets) + improvements)
+    finally:
+        state.allow_all()
+    return state.result(improvements, started)
+
+
+def sweep(relaxed: Relaxed, rounded: Rounded, options: RoundOptions, solver: SolverChoice, threads: int) -> tuple[Rounded, int]:
+    """Round the likeliest untried path of every part of ``relaxed`` whose bound lies below
+    the cost U of the plan in hand; returns (``rounded`` with them, the paths swept).
+
+    A part with L_b ≥ U holds no cheaper plan, nor does a path whose restriction costs at
+    least U; of the rest, the ``num_paths`` cheapest restrictions are polished."""
+    state = _Rounding(relaxed, options, solver, threads, rounded)
+    ceiling = rounded.best.cost
+    paths: list[tuple[str, ...]] = []
+    for p in relaxed.ranked:
+        if p.bound >= ceiling:
+            continue
+        paths += [q for q in state.drawn(p.graph, p.solution, options.num_paths, options.seed) if q not in paths][:1]
+    log.info("rounding: the likeliest untried path of %d parts below the plan's cost %.5g", len(paths), ceiling)
+    state.round(paths, limit=options.num_paths)
+    return Rounded(state.best, tuple(state.candidates), frozenset(state.tried), rounded.improvement_rounds, rounded.time_s), len(paths)

@@ -49,9 +49,10 @@ def replanner(document: dict, config: PushingConfig | None = None) -> Callable[[
         pusher_goal = np.asarray(document["pusher_goal"], dtype=float)
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"malformed pushing plan: {exc!r}") from None
-    settings = replace(config or PushingConfig(), physics=physics, integration=document.get("integration", "euler"))
+    settings = config or PushingConfig()
+    settings = replace(settings, physics=physics, model=replace(settings.model, integration=document.get("integration", "euler")))
 
-    half = 0.5 * settings.workspace_m
+    half = 0.5 * settings.model.workspace_m
 
     def plan(pose: np.ndarray, pusher: np.ndarray) -> dict:
         # A pusher parked at the workspace's edge overshoots it by the PD controller's error.

@@ -50,23 +50,8 @@ f_k = Σ_i λ_{k,i}:
 in W (non-dimensional), q the pusher in S (so the pusher pays only when it moves
 relative to the slider, as in the planner's non-collision modes).
 
-**Initial guess** (:func:`straight_line_guess`): the interval is split in three phases of
-knots [0, K₁], [K₁, K₂], [K₂, N−1] with K₁ = round((N−1)/4), K₂ = N−1−K₁.
-
-1. approach: slider at the start pose; pusher on the straight line from the pusher
-   start to the guessed contact point c₀ (in W at the start pose);
-2. push: slider pose interpolated linearly in (x, y, θ) from start to goal (θ along the
-   shorter way round); pusher fixed at the guessed contact point in S (moving with the
-   slider); forces λ_k = R_kᵀ(p_{k+1} − p_k) put on the contact face, friction clipped to
-   the cone;
-3. retreat: slider at the goal pose; pusher on the straight line from the contact point
-   (in W at the goal pose) to the pusher goal.
-
-The guessed contact point is the middle of the face whose inward normal (in W, at the
-start pose) best aligns with the translation goal − start, pushed out by R; for a pure
-rotation (translation < 1 mm) the face closest to the pusher start. Face selectors start
-one-hot on the face of largest φ of each part. The straight approach line may cross
-the slider: that is what "naive initial guess" means.
+**Initial guess**: the straight line of :func:`~contactplan.baselines.guess.straight_line_guess`
+(the "naive initial guess" of the comparison).
 """
 
 from __future__ import annotations
@@ -80,10 +65,14 @@ import numpy as np
 
 from contactplan.errors import InputError
 from contactplan.pushing.checker import check_plan
+from contactplan.pushing.geometry import rotation, rotation_matrix
 from contactplan.pushing.modes import symbolic
 from contactplan.pushing.plan import problem_header
-from contactplan.pushing.problem import PushingProblem, rotation
+from contactplan.pushing.problem import PushingProblem
+from contactplan.baselines.guess import straight_line_guess
 from contactplan.pushing.regions import contact_range
+from contactplan.pushing.validation import integer_at_least, one_of, positive
+from contactplan.relax.nlp import NLP_SOLVERS, NlpOptions, NlpResult, NlpStatus, solve_in_order
 
 log = logging.getLogger(__name__)
 
@@ -114,16 +103,25 @@ class BaselineOptions:
     feasibility_tolerance: float = 1e-8
 
     def __post_init__(self) -> None:
-        if not isinstance(self.num_knots, int) or self.num_knots < 3:
-            raise InputError(f"BaselineOptions.num_knots must be an integer ≥ 3; got {self.num_knots!r}.")
-        if self.solver not in ("snopt", "ipopt"):
-            raise InputError(f"BaselineOptions.solver must be 'snopt' or 'ipopt'; got {self.solver!r}.")
-        if not (isinstance(self.major_iterations, int) and self.major_iterations >= 1):
-            raise InputError(f"BaselineOptions.major_iterations must be an integer ≥ 1; got {self.major_iterations!r}.")
+        integer_at_least("BaselineOptions", "num_knots", self.num_knots, 3)
+        one_of("BaselineOptions", "solver", self.solver, NLP_SOLVERS)
+        integer_at_least("BaselineOptions", "major_iterations", self.major_iterations, 1)
         for name in ("time_limit_s", "feasibility_tolerance"):
-            value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise InputError(f"BaselineOptions.{name} must be a positive finite number; got {value!r}.")
+            positive("BaselineOptions", name, getattr(self, name))
+
+    def nlp_options(self) -> NlpOptions:
+        """The local solvers' settings (SNOPT: the feasibility tolerance, optimality 1e-6, the
+        iteration limits; IPOPT: tol 1e-8, the feasibility tolerance, the limits)."""
+        return NlpOptions(
+            snopt_feasibility_tolerance=self.feasibility_tolerance,
+            snopt_optimality_tolerance=1e-6,
+            snopt_major_iterations=self.major_iterations,
+            snopt_iterations=50 * self.major_iterations,
+            ipopt_tolerance=1e-8,
+            ipopt_constraint_tolerance=self.feasibility_tolerance,
+            ipopt_max_iterations=self.major_iterations,
+            ipopt_time_limit_s=self.time_limit_s,
+        )
 
 
 @dataclass(frozen=True)
@@ -136,8 +134,9 @@ class BaselineResult:
         solver: name of the solver whose result is returned.
         status: its status.
         cost: objective value of the baseline program (its own definition; inf on failure).
-        document: the plan (``contactplan.pushing.plan/1``; ``lower_bound`` and ``gap``
-            null), built from the solver's last iterate even on failure.
+        document: the plan (``contactplan.pushing.plan/1``; ``lower_bound``, ``cost`` and
+            ``gap`` null: the objective, which has no contact constant and no distance term,
+            is ``stats["objective"]``), built from the solver's last iterate even on failure.
         violations: the checker's violations of ``document`` (messages).
         times: {"build", "solve", "total"} in seconds.
         attempts: [(solver, status, seconds)] of every solver run.
@@ -187,10 +186,6 @@ def _faces(vertices: np.ndarray) -> list[_Face]:
     return faces
 
 
-def _rot(c, s) -> np.ndarray:
-    return np.array([[c, -s], [s, c]])
-
-
 def _cross(a, b):
     return a[0] * b[1] - a[1] * b[0]
 
@@ -221,7 +216,7 @@ class _Transcription:
         self.mu = cfg.physics.friction_pusher
         self.outline = problem.slider.outline / rho
         all_faces = _faces(self.outline)
-        spans = {f.index: contact_range(problem.slider, f.index, cfg.physics.pusher_radius_m, cfg.contact_margin_m) for f in all_faces}
+        spans = {f.index: contact_range(problem.slider, f.index, cfg.physics.pusher_radius_m, cfg.model.contact_margin_m) for f in all_faces}
         self.faces = [f for f in all_faces if spans[f.index] is not None]
         if not self.faces:
             raise InputError(f"no face of slider {problem.slider.name!r} can be touched by the pusher.")
@@ -254,9 +249,9 @@ class _Transcription:
     def _add_constraints(self) -> None:
         prog, v, pb = self.prog, self.vars, self.problem
         cfg, rho, N = pb.config, self.rho, self.options.num_knots
-        half_ws = 0.5 * cfg.workspace_m / rho
+        half_ws = 0.5 * cfg.model.workspace_m / rho
         q_box = pb.region_half_side_m / rho
-        max_force = cfg.max_step_translation_m / rho
+        max_force = cfg.model.max_step_translation_m / rho
         prog.AddBoundingBoxConstraint(-half_ws, half_ws, v.p.ravel())
         prog.AddBoundingBoxConstraint(-1.0, 1.0, np.concatenate([v.c, v.s]))
         prog.AddBoundingBoxConstraint(-q_box, q_box, v.q.ravel())
@@ -273,17 +268,17 @@ class _Transcription:
             prog.AddBoundingBoxConstraint(pusher / rho, pusher / rho, v.u[k])
         for k in range(N):
             prog.AddConstraint(v.c[k] ** 2 + v.s[k] ** 2 == 1.0)
-            frame = _rot(v.c[k], v.s[k]) @ v.q[k] - (v.u[k] - v.p[k])
+            frame = rotation_matrix(v.c[k], v.s[k]) @ v.q[k] - (v.u[k] - v.p[k])
             for d in range(2):
                 prog.AddConstraint(frame[d] == 0.0)
-        cos_max = math.cos(cfg.max_step_rotation_rad)
+        cos_max = math.cos(cfg.model.max_step_rotation_rad)
         for k in range(N - 1):
             self._add_interval(k, cos_max)
 
     def _add_interval(self, k: int, cos_max: float) -> None:
         prog, v, R = self.prog, self.vars, self.radius
         f = self.force(v, k)
-        step = _rot(v.c[k], v.s[k]) @ f
+        step = rotation_matrix(v.c[k], v.s[k]) @ f
         for d in range(2):
             prog.AddConstraint(v.p[k + 1, d] - v.p[k, d] - step[d] == 0.0)
         torque = sum(_cross(v.q[k] - R * face.normal, self.force(v, k, j)) for j, face in enumerate(self.faces))
@@ -362,132 +357,44 @@ class _Transcription:
         return x0
 
 
-def _guess_face(problem: PushingProblem) -> int:
-    """The face the straight-line guess pushes on (module docstring)."""
-    slider = problem.slider
-    shift = problem.goal[:2] - problem.start[:2]
-    R_start = rotation(problem.start[2])
-    touchable = [i for i in range(slider.num_faces) if contact_range(slider, i, problem.config.physics.pusher_radius_m)]
-    if np.linalg.norm(shift) >= 1e-3:
-        return max(touchable, key=lambda i: float(-(R_start @ slider.face_normal(i)) @ shift))
-    q = problem.pusher_in_slider_frame(problem.start, problem.pusher_start)
-
-    def distance(i: int) -> float:
-        a, b = slider.face(i)
-        t = np.clip((q - a) @ (b - a) / ((b - a) @ (b - a)), 0.0, 1.0)
-        return float(np.linalg.norm(a + t * (b - a) - q))
-
-    return min(touchable, key=distance)
-
-
-def straight_line_guess(problem: PushingProblem, num_knots: int) -> dict:
-    """Knot arrays of the straight-line initial guess (metres, radians; see module docstring).
-
-    Returns:
-        {"slider": (N, 3), "pusher": (N, 2) in W, "face": guessed face,
-        "push_intervals": intervals of phase 2}.
-    """
-    N = num_knots
-    k1 = max(1, round((N - 1) / 4))
-    k2 = N - 1 - k1
-    slider = problem.slider
-    face = _guess_face(problem)
-    a, b = slider.face(face)
-    contact_S = 0.5 * (a + b) + problem.config.physics.pusher_radius_m * slider.face_normal(face)
-    start, goal = problem.start.copy(), problem.goal.copy()
-    dtheta = (goal[2] - start[2] + math.pi) % (2 * math.pi) - math.pi
-    poses = np.zeros((N, 3))
-    pusher = np.zeros((N, 2))
-    for k in range(N):
-        s = float(np.clip((k - k1) / max(k2 - k1, 1), 0.0, 1.0))
-        poses[k, :2] = (1 - s) * start[:2] + s * goal[:2]
-        poses[k, 2] = start[2] + s * dtheta
-    c0 = start[:2] + rotation(start[2]) @ contact_S
-    c1 = poses[-1, :2] + rotation(poses[-1, 2]) @ contact_S
-    for k in range(N):
-        if k <= k1:
-            s = k / k1
-            pusher[k] = (1 - s) * problem.pusher_start + s * c0
-        elif k >= k2:
-            s = (k - k2) / max(N - 1 - k2, 1)
-            pusher[k] = (1 - s) * c1 + s * problem.pusher_goal
-        else:
-            pusher[k] = poses[k, :2] + rotation(poses[k, 2]) @ contact_S
-    return {"slider": poses, "pusher": pusher, "face": face, "push_intervals": list(range(k1, k2))}
-
-
-# ----------------------------------------------------------------------- solving
-
-
-def _solver(name: str, options: BaselineOptions):
-    from pydrake.solvers import IpoptSolver, SnoptSolver, SolverOptions
-
-    opts = SolverOptions()
-    if name == "snopt":
-        solver = SnoptSolver()
-        sid = SnoptSolver.id()
-        opts.SetOption(sid, "Major feasibility tolerance", options.feasibility_tolerance)
-        opts.SetOption(sid, "Major optimality tolerance", 1e-6)
-        opts.SetOption(sid, "Major iterations limit", options.major_iterations)
-        opts.SetOption(sid, "Iterations limit", 50 * options.major_iterations)
-    else:
-        solver = IpoptSolver()
-        sid = IpoptSolver.id()
-        opts.SetOption(sid, "tol", 1e-8)
-        opts.SetOption(sid, "constr_viol_tol", options.feasibility_tolerance)
-        opts.SetOption(sid, "max_iter", options.major_iterations)
-        opts.SetOption(sid, "max_wall_time", float(options.time_limit_s))
-        opts.SetOption(sid, "print_level", 0)
-    return solver, opts
-
-
-def _status(result) -> str:
-    return str(result.get_solution_result()).split(".")[-1].removeprefix("k")
-
-
 def solve_baseline(problem: PushingProblem, options: BaselineOptions = BaselineOptions()) -> BaselineResult:
     """Run the contact-implicit baseline on ``problem`` (see module docstring).
 
     Never raises for a solver failure: the result says what happened and carries the
     plan of the last iterate (for inspection); ``success`` requires the solver's success
     and a plan that passes the independent checker.
+
+    Raises:
+        InputError: neither SNOPT nor IPOPT is available.
     """
     t0 = time.perf_counter()
     tr = _Transcription(problem, options)
     x0 = tr.guess()
     t_build = time.perf_counter() - t0
-    order = [options.solver] + ([{"snopt": "ipopt", "ipopt": "snopt"}[options.solver]] if options.fallback else [])
-    attempts, best = [], None
-    for name in order:
-        solver, opts = _solver(name, options)
-        if not (solver.available() and solver.enabled()):
-            attempts.append((name, "unavailable", 0.0))
-            continue
-        started = time.perf_counter()
-        result = solver.Solve(tr.prog, x0, opts)
-        elapsed = time.perf_counter() - started
-        attempts.append((name, _status(result), elapsed))
-        log.info("baseline %s: %s in %.2f s", name, _status(result), elapsed)
-        x = result.GetSolution(tr.prog.decision_variables())
-        document = plan_document(tr, x)
+    order = [options.solver] + ([s for s in NLP_SOLVERS if s != options.solver] if options.fallback else [])
+    checked: dict[int, tuple[dict, list[str]]] = {}
+
+    def done(result: NlpResult) -> bool:
+        document = plan_document(tr, result.x)
         violations = [f"{v.check}@{v.knot}: {v.message}" for v in check_plan(document)]
-        best = (name, result, document, violations)
-        if result.is_success() and not violations:
-            break
-    t_total = time.perf_counter() - t0
-    if best is None:
+        checked[id(result)] = (document, violations)
+        return result.success and not violations
+
+    attempts = solve_in_order(tr.prog, x0, order, lambda name, previous: options.nlp_options(), done)
+    ran = [a for a in attempts if a.status is not NlpStatus.NOT_SOLVED]
+    if not ran:
         raise InputError("neither SNOPT nor IPOPT is available in this Drake build.")
-    name, result, document, violations = best
-    solver_success = bool(result.is_success())
-    cost = float(result.get_optimal_cost()) if solver_success else float("inf")
-    times = {"build": t_build, "solve": sum(a[2] for a in attempts), "total": t_total}
-    document["cost"] = cost if solver_success else None
+    result = ran[-1]
+    document, violations = checked[id(result)]
+    records = [(a.solver, a.detail if a.status is not NlpStatus.NOT_SOLVED else "unavailable", a.solve_time_s) for a in attempts]
+    times = {"build": t_build, "solve": sum(a.solve_time_s for a in attempts), "total": time.perf_counter() - t0}
     document["stats"] = {
         "method": "contact_implicit_baseline",
+        "objective": result.cost if result.success else None,
         "times": times,
-        "solver": name,
-        "status": _status(result),
-        "attempts": [list(a) for a in attempts],
+        "solver": result.solver,
+        "status": result.detail,
+        "attempts": [list(a) for a in records],
         "checker_violations": len(violations),
         "problem_size": {
             "knots": options.num_knots,
@@ -497,15 +404,15 @@ def solve_baseline(problem: PushingProblem, options: BaselineOptions = BaselineO
         "options": asdict(options),
     }
     return BaselineResult(
-        success=solver_success and not violations,
-        solver_success=solver_success,
-        solver=name,
-        status=_status(result),
-        cost=cost,
+        success=result.success and not violations,
+        solver_success=result.success,
+        solver=result.solver,
+        status=result.detail,
+        cost=result.cost,
         document=document,
         violations=violations,
         times=times,
-        attempts=attempts,
+        attempts=records,
     )
 
 
@@ -536,7 +443,7 @@ def plan_document(tr: _Transcription, x: np.ndarray) -> dict:
     knots, t = [], 0.0
     for k in range(N):
         if k > 0:
-            t += float(np.linalg.norm(u[k] - u[k - 1])) / pb.config.pusher_speed_mps
+            t += float(np.linalg.norm(u[k] - u[k - 1])) / pb.config.model.pusher_speed_mps
         knots.append(
             {
                 "t": t,

@@ -8,14 +8,9 @@ Used to compare plans of different formulations (the GCS planner and the baselin
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-
-def _rotation(theta: float) -> np.ndarray:
-    c, s = math.cos(theta), math.sin(theta)
-    return np.array([[c, -s], [s, c]])
+from contactplan.pushing.geometry import rotation
 
 
 def fair_cost(document: dict) -> dict[str, float]:
@@ -28,7 +23,7 @@ def fair_cost(document: dict) -> dict[str, float]:
     outline = np.asarray(document["slider"]["vertices"], dtype=float)
     poses = np.array([k["slider"] for k in document["knots"]], dtype=float)
     pusher = np.array([k["pusher"] for k in document["knots"]], dtype=float)
-    vertices = np.array([outline @ _rotation(th).T + pose[:2] for pose, th in zip(poses, poses[:, 2])])
+    vertices = np.array([outline @ rotation(th).T + pose[:2] for pose, th in zip(poses, poses[:, 2])])
     vertex_steps = np.linalg.norm(np.diff(vertices, axis=0), axis=2)  # (K-1, n_v)
     pusher_steps = np.linalg.norm(np.diff(pusher, axis=0), axis=1)
     parts = {

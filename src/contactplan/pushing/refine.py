@@ -1,0 +1,65 @@
+"""Stage 4, refine: a tighter bound, and a sweep for cheaper plans, where the gap is large.
+
+Where the plan's gap (cost − L)/L exceeds ``refine_gap`` after the rounding, the parts holding
+the least bound are relaxed again as one graph per whole contact sequence they hold, with the
+face vertices at the joints between contacts copied once per arc of the slider's heading there
+(``sectors``; :meth:`~contactplan.pushing.graph.BranchBuilder.build`), until the least bound is
+such a part's (:func:`~contactplan.pushing.bounds.localize_least`). Each part's bound only
+rises, so L does. If the gap is still large, the likeliest untried path of every part whose
+bound lies below the plan's cost is rounded (:func:`~contactplan.pushing.rounding.sweep`): a
+part with a higher bound cannot hold a cheaper plan.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass
+
+from contactplan.pushing.bounds import Relaxed, localize_least
+from contactplan.pushing.config import RefineOptions, RoundOptions
+from contactplan.pushing.rounding import Rounded, gap, sweep
+from contactplan.relax.solvers import SolverChoice
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Refined:
+    """Stage 4's result.
+
+    Attributes:
+        relaxed: the relaxation, refined where it was.
+        rounded: the rounding, with the swept paths.
+        bound_before: the lower bound before the refinement (None: the gap was small).
+        swept: paths swept (None: no sweep).
+        time_s: wall-clock time of the stage.
+    """
+
+    relaxed: Relaxed
+    rounded: Rounded
+    bound_before: float | None
+    swept: int | None
+    time_s: float
+
+    def to_json(self) -> dict:
+        out = {} if self.bound_before is None else {"bound_before": self.bound_before}
+        return out if self.swept is None else {**out, "swept": self.swept}
+
+
+def refine(relaxed: Relaxed, rounded: Rounded, options: RefineOptions, rounding: RoundOptions, solver: SolverChoice, threads: int) -> Refined:
+    """Refine where the gap exceeds ``options.gap`` (module docstring); the sweep rounds
+    with ``rounding``'s settings."""
+    started = time.perf_counter()
+    if rounded.best is None or options.gap is None or gap(rounded.best.cost, relaxed.lower_bound) <= options.gap:
+        return Refined(relaxed, rounded, None, None, 0.0)
+    before = relaxed.lower_bound
+    if relaxed.localizer is not None:
+        log.info("refine: gap %.1f %% > %.1f %%, relaxing the least parts per contact sequence with %d heading arcs",
+                 100 * gap(rounded.best.cost, before), 100 * options.gap, options.sectors)
+        relaxed = localize_least(relaxed, solver, threads, split=True, sectors=options.sectors)
+        log.info("refine: lower bound %.5g → %.5g", before, relaxed.lower_bound)
+    swept = None
+    if gap(rounded.best.cost, relaxed.lower_bound) > options.gap:
+        rounded, swept = sweep(relaxed, rounded, rounding, solver, threads)
+    return Refined(relaxed, rounded, before, swept, time.perf_counter() - started)
