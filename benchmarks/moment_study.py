@@ -67,6 +67,8 @@ log = logging.getLogger("moment_study")
 
 def _push(mode, at: float, turn: float, p_WS: np.ndarray, theta: float) -> tuple[np.ndarray, float]:
     """Forward-simulate one contact of ``mode`` turning the slider by ``turn`` in equal steps."""
+    from contactplan.pushing.geometry import rotation_matrix
+
     lo, hi = mode.contact_range
     r = mode.contact_point(lo + at * (hi - lo))
     lam = np.array([1.0, 0.05])
@@ -75,7 +77,7 @@ def _push(mode, at: float, turn: float, p_WS: np.ndarray, theta: float) -> tuple
     f = mode.force_in_slider_frame(lam)
     for _ in range(mode.num_knots - 1):
         c, s = math.cos(theta), math.sin(theta)
-        p_WS = p_WS + np.array([[c, -s], [s, c]]) @ f
+        p_WS = p_WS + rotation_matrix(c, s) @ f
         theta += math.asin(r[0] * f[1] - r[1] * f[0])
     return p_WS, theta
 

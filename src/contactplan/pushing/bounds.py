@@ -84,7 +84,15 @@ class RelaxedPart:
         return status_label(None if self.solution is None else self.solution.status)
 
 
-def part(prefix, exact, graph, solution, localized=False, sectors=1, tolerance: float | None = None) -> RelaxedPart:
+def part(
+    prefix: tuple[int, ...],
+    exact: bool,
+    graph: ConvexGraph,
+    solution: RelaxedSolution | None,
+    localized: bool = False,
+    sectors: int = 1,
+    tolerance: float | None = None,
+) -> RelaxedPart:
     """A :class:`RelaxedPart`; ``tolerance``: the screening tolerance it was solved at (None:
     the solver's own), which lowers a primal bound by :data:`SCREENING_SLACK`."""
     if solution is None:

@@ -230,6 +230,7 @@ def polygon(value: object, where: str, convex: bool) -> np.ndarray:
 
 
 def rotation(theta: float) -> np.ndarray:
+    """R(θ); the checker's own copy (not :func:`contactplan.pushing.geometry.rotation`)."""
     c, s = math.cos(theta), math.sin(theta)
     return np.array([[c, -s], [s, c]])
 

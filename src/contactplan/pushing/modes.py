@@ -156,7 +156,7 @@ class FaceContactMode:
             ends at the goal). As linear equalities they are multiplied with every
             variable in the relaxation, and they keep flows that split at the vertex
             from starting or ending the push at different poses.
-        integration: ``"euler"``: p_{k+1} − p_k = R_k λ_k (the talk's); ``"trapezoidal"``:
+        integration: ``"euler"``: p_{k+1} − p_k = R_k λ_k (forward Euler); ``"trapezoidal"``:
             p_{k+1} − p_k = ½ (R_k + R_{k+1}) λ_k, the direction of the chord of a push
             with a force fixed in the slider frame (Euler's is off by half the turn).
         heading_arc: (k, θ_mid, half-width) when the slider's heading at knot k lies on
