@@ -359,23 +359,31 @@ def test_a_branch_infeasible_at_the_screening_tolerance_is_solved_again_before_i
     )
 
 
-def test_an_inexact_relaxation_flags_the_certificate(monkeypatch):
+def test_an_inexact_relaxation_is_reported_and_flagged_where_it_leaves_the_bound_uncertified(monkeypatch):
     from dataclasses import replace
 
     import contactplan.pushing.bounds as bounds
+    from contactplan.gcs import BoundKind
     from contactplan.pushing.result import PlanStatus
 
     real = bounds.solve_relaxations
 
-    def almost(*args, **kwargs):
-        return [None if s is None else replace(s, status="AlmostSolved") for s in real(*args, **kwargs)]
+    def inexact(kind):
+        def solve(*args, **kwargs):
+            return [None if s is None else replace(s, status="inaccurate", bound_kind=kind) for s in real(*args, **kwargs)]
 
-    monkeypatch.setattr(bounds, "solve_relaxations", almost)
-    plan = PushingPlanner().plan(_triangle(max_contacts=2))
-    certificate = plan.document["certificate"]
-    assert plan.status is PlanStatus.SOLVED_INACCURATE and certificate["solver_statuses"]["relaxation"].get("AlmostSolved")
-    assert any("inexactly" in flag and "AlmostSolved" in flag for flag in certificate["flags"])
-    assert check_plan(plan.document) == []
+        return solve
+
+    monkeypatch.setattr(bounds, "solve_relaxations", inexact(BoundKind.DUAL))
+    dual = PushingPlanner().plan(_triangle(max_contacts=2))  # a dual bound holds whatever the accuracy
+    assert dual.document["certificate"]["solver_statuses"]["relaxation"].get("inaccurate")
+    assert dual.status is PlanStatus.SOLVED and dual.document["certificate"]["flags"] == [] and check_plan(dual.document) == []
+    monkeypatch.setattr(bounds, "solve_relaxations", inexact(BoundKind.PRIMAL))
+    primal = PushingPlanner().plan(_triangle(max_contacts=2))  # a primal objective of an inexact solve bounds nothing
+    flags = primal.document["certificate"]["flags"]
+    assert primal.status is PlanStatus.SOLVED_INACCURATE and primal.bound_kind.value == "primal"
+    assert any("inexactly" in flag and "inaccurate" in flag for flag in flags) and any("primal objective" in flag for flag in flags)
+    assert check_plan(primal.document) == []
 
 
 def test_the_stages_run_one_by_one():

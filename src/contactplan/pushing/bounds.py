@@ -181,13 +181,28 @@ def _relax_branches(built: Built, options: RelaxOptions, solver: SolverChoice, t
     graphs = [b.graph for b in branches]
     lazily = built.options.localize == "lazily"
     tolerance = max(solver.tolerance, options.screening_tolerance) if lazily else None
-    choice = solver if tolerance is None else replace(solver, tolerance=tolerance)
+    choice = solver if tolerance is None else screening_choice(solver, tolerance)
     solutions = solve_relaxations(graphs, SOURCE, TARGET, choice, threads, preprocessing=False)
     parts = [part(*b.branch, b.graph, s, built.localized, tolerance=tolerance) for b, s in zip(branches, solutions)]
     if tolerance is not None:
         parts = _recheck_infeasible(parts, solver, threads)
     relaxed = Relaxed(built.problem, built.graph, tuple(parts), built.localizer, 0.0)
     return localize_least(relaxed, solver, threads) if lazily else relaxed
+
+
+def screening_choice(solver: SolverChoice, tolerance: float) -> SolverChoice:
+    """``solver`` at the screening ``tolerance``. The conic relaxation keeps Clarabel's
+    residuals and absolute gap at :data:`~contactplan.gcs.shortest_path.FEASIBILITY` whatever
+    the tolerance; for the screening they are loosened to ACCURACY × ``tolerance`` too (unless
+    ``solver`` sets them). The dual bound stays valid; it is only looser by its correction."""
+    from contactplan.gcs.shortest_path import ACCURACY
+
+    choice = replace(solver, tolerance=tolerance)
+    if solver.name == "clarabel":
+        for key in ("tol_feas", "tol_gap_abs"):
+            if not solver.sets(key):
+                choice = choice.with_option(key, ACCURACY * tolerance)
+    return choice
 
 
 def _recheck_infeasible(parts: list[RelaxedPart], solver: SolverChoice, threads: int) -> list[RelaxedPart]:

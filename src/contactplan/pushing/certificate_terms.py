@@ -13,40 +13,36 @@ from enum import Enum
 class BoundKind(Enum):
     """How a lower bound was obtained.
 
-    ``DUAL``: the objective of a dual feasible point of the relaxation (weak duality: valid at
-    any solver tolerance). ``PRIMAL_CORRECTED``: the primal objective corrected by the
-    solver's measured residuals over bounded variables (valid at any tolerance). ``PATH``:
-    the least convex-restriction cost over every path of the graph. ``PRIMAL``: the
-    relaxation's primal objective as the solver reports it, valid only to the solver's
-    tolerance.
+    ``DUAL``: the objective of the relaxation's dual iterate, corrected for its residuals over
+    the bounded variables (:mod:`contactplan.gcs.certificate`): valid at any solver tolerance.
+    ``PATH``: the least convex-restriction cost over every path of the graph. ``PRIMAL``: a
+    primal objective as the solver reports it (a solver other than Clarabel, or the
+    restrictions of a path bound), valid only to the solver's tolerance.
     """
 
     DUAL = "dual"
-    PRIMAL_CORRECTED = "primal_corrected"
     PATH = "path"
     PRIMAL = "primal"
 
     @property
     def rigorous(self) -> bool:
         """Valid whatever the solver's tolerance."""
-        return self is not BoundKind.PRIMAL
+        return self is BoundKind.DUAL
 
 
 def bound_kind_of(solution) -> BoundKind:
-    """The kind of the bound of a relaxed solution of :mod:`contactplan.gcs.shortest_path`:
-    its ``bound_kind`` where it states one, else the primal objective."""
+    """The kind of the bound of a relaxed solution (:class:`contactplan.gcs.BoundKind`); of
+    anything that states none (a path bound: primal restriction objectives), ``PRIMAL``."""
+    from contactplan.gcs.shortest_path import BoundKind as RelaxationBound
+
     kind = getattr(solution, "bound_kind", None)
-    if kind is None:
-        return BoundKind.PRIMAL
-    name = str(getattr(kind, "value", kind)).lower().replace("-", "_")
-    return next((k for k in BoundKind if k.value == name or k.name.lower() == name), BoundKind.PRIMAL)
+    return BoundKind.DUAL if kind is RelaxationBound.DUAL else BoundKind.PRIMAL
 
 
 def weakest(kinds) -> BoundKind:
     """The kind of a least bound over parts of these kinds (the least trustworthy one)."""
-    order = (BoundKind.PRIMAL, BoundKind.PRIMAL_CORRECTED, BoundKind.DUAL, BoundKind.PATH)
     kinds = set(kinds)
-    return next((k for k in order if k in kinds), BoundKind.DUAL)
+    return next((k for k in (BoundKind.PRIMAL, BoundKind.DUAL) if k in kinds), BoundKind.DUAL)
 
 
 _EXACT = {"success", "solved", "solutionfound", "optimal"}

@@ -44,8 +44,9 @@ class Certified:
         bounds: {"relaxation": L of the parts, "paths": P or None, ...}.
         certificate: the plan file's ``certificate`` (PLAN_FORMAT.md).
         document: the plan file.
-        flags: what limits the certificate (empty when every solve behind it is exact and
-            the bound is valid at any tolerance).
+        flags: what limits the certificate: empty when the bound is valid at any solver
+            tolerance (a dual bound; an inexact solve only loosens it, and shows in the
+            solver statuses).
         time_s: wall-clock time of the stage.
     """
 
@@ -95,10 +96,11 @@ def _path_bound(relaxed: Relaxed, rounded: Rounded, options: CertifyOptions, sol
 
 def _flags(relaxed: Relaxed, kind: BoundKind, solver: SolverChoice, paths) -> list[str]:
     flags = []
-    inexact = Counter(p.status for p in relaxed.parts if p.solution is not None and not is_exact(p.solution.status))
+    # An inexact stop loosens a dual bound but leaves it valid; a primal objective it may not bound.
+    inexact = Counter(p.status for p in relaxed.parts if p.solution is not None and not p.kind.rigorous and not is_exact(p.solution.status))
     if inexact:
-        flags.append("relaxations of parts stopped inexactly: " + ", ".join(f"{s} ×{n}" for s, n in inexact.items()))
-    if not kind.rigorous:
+        flags.append("relaxations of parts stopped inexactly, their primal objectives uncertified: " + ", ".join(f"{s} ×{n}" for s, n in inexact.items()))
+    if kind is BoundKind.PRIMAL:
         flags.append(f"the bound is the relaxation's primal objective, valid to the solver's tolerance {solver.tolerance:g}")
     if kind is BoundKind.PATH and not bound_kind_of(paths).rigorous:
         flags.append(f"the path bound is the least restriction's primal objective, valid to the solver's tolerance {solver.tolerance:g}")

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -160,7 +160,7 @@ class _Rounding:
             certificate = {"problem_class": problem_class(problem), "distance_faces": distance_faces(mg.modes, c.vertices)}
             document = plan_document(problem, mg.modes, result, None, certificate)
             violations = check_plan(document)
-            records[c.vertices] = _checked(records[c.vertices], len(violations))
+            records[c.vertices] = replace(records[c.vertices], checker_violations=len(violations))
             if violations:
                 log.warning("path %s: plan fails the checker (%s)", c.vertices, violations[0].message)
                 continue
@@ -195,10 +195,6 @@ class _Rounding:
 
     def result(self, improvements: int, started: float) -> Rounded:
         return Rounded(self.best, tuple(self.candidates), frozenset(self.tried), improvements, time.perf_counter() - started)
-
-
-def _checked(candidate: Candidate, violations: int) -> Candidate:
-    return Candidate(*[getattr(candidate, f) for f in ("path", "restriction_status", "restriction_cost", "nlp_solver", "nlp_status", "nlp_cost")], violations)
 
 
 def round_plan(relaxed: Relaxed, options: RoundOptions, solver: SolverChoice, threads: int) -> Rounded:
