@@ -3,7 +3,7 @@ against the GCS relaxation assembled as our own conic program and solved by the
 ``clarabel`` wheel (:mod:`contactplan.gcs.relaxation`), on the same branch graphs.
 
 For every instance the branches are built as the planner builds them
-(:func:`contactplan.pushing.graph.build_branches`, plain: the screening step, and with the
+(:func:`contactplan.pushing.build.build`, plain: the screening step, and with the
 contact point localized), then each branch is relaxed by both methods one after the
 other (paired), and once more by each method two at a time (threads). Recorded per
 branch: build time of our program (assembly incl. parsing the vertex programs once per
@@ -48,7 +48,8 @@ def _threads(graphs, choice, method):
 
 
 def run(args) -> list[dict]:
-    from contactplan.pushing.graph import build_branches
+    from contactplan.pushing.build import build
+    from contactplan.pushing.config import BuildOptions
     from contactplan.pushing.problem import PushingProblem
     from contactplan.pushing.instances import resolve_slider
     from contactplan.relax import SolverChoice
@@ -58,7 +59,7 @@ def run(args) -> list[dict]:
     for inst in instances:
         problem = PushingProblem(resolve_slider(inst.slider_name, descriptions.get(inst.slider_name)), inst.start, inst.goal)
         for localized in (False, True):
-            branches = build_branches(problem, 2, localize=None if localized else ())
+            branches = build(problem, BuildOptions(localize="all" if localized else "none")).graph.branches
             tol = args.tolerance if localized else 1e-4
             choice = SolverChoice(tolerance=tol)
             graphs = [b.graph for b in branches]

@@ -28,13 +28,15 @@ def test_the_conic_relaxation_equals_drakes(on_out_edges):
 
 
 def test_the_conic_relaxation_equals_drakes_on_a_pushing_branch():
+    from contactplan.pushing.build import build
+    from contactplan.pushing.config import BuildOptions
     from contactplan.pushing.geometry import standard_slider
-    from contactplan.pushing.graph import SOURCE, TARGET, build_branches
+    from contactplan.pushing.graph import SOURCE, TARGET
     from contactplan.pushing.problem import PushingProblem
 
     problem = PushingProblem(standard_slider("triangle"), [-0.1, 0.05, 0.5], [0, 0, 0])
     compared = 0
-    for branch in build_branches(problem, 2, localize=())[3:6]:
+    for branch in build(problem, BuildOptions(localize="none")).graph.branches[3:6]:
         try:
             drake = solve_relaxation(branch.graph, SOURCE, TARGET, SolverChoice(tolerance=1e-8), preprocessing=False, method="drake")
         except Exception:  # noqa: BLE001 -- infeasible in Drake: compared below by the infeasibility test
