@@ -114,14 +114,11 @@ def plan_instance(
 
 
 def _thread_budget(config: PushingConfig, workers: int) -> PushingConfig:
+    """``config`` with at most cpu_count / workers solves at the same time per instance."""
     threads = max(1, (os.cpu_count() or 1) // max(1, workers))
-    if config.rounding_threads > threads or config.relaxation_threads > threads:
-        log.info(
-            "%d workers: relaxing and rounding with %d thread(s) each instead of %d and %d",
-            workers, threads, config.relaxation_threads, config.rounding_threads,
-        )
-        config = replace(config, rounding_threads=min(threads, config.rounding_threads),
-                         relaxation_threads=min(threads, config.relaxation_threads))
+    if config.threads > threads:
+        log.info("%d workers: solving with %d thread(s) each instead of %d", workers, threads, config.threads)
+        config = replace(config, threads=threads)
     return config
 
 

@@ -143,7 +143,7 @@ def execute(request: tuple[EpisodeTask, EpisodeOptions, int]) -> EpisodeResult:
     from contactplan.datagen.spec import PLANNERS
 
     threads = spec.planner_threads
-    config = PushingConfig(physics=task.physics(), relaxation_threads=threads, rounding_threads=threads, **PLANNERS[spec.planner])
+    config = PushingConfig(physics=task.physics(), threads=threads, **PLANNERS[spec.planner])
     if attempt > 0 and config.solver.name == "clarabel":
         config = with_iterative_refinement(config)
     slider = task.slider()

@@ -34,13 +34,18 @@ from pathlib import Path
 import numpy as np
 
 from contactplan.errors import InputError
+from contactplan.pushing.config import BuildOptions, RefineOptions, RoundOptions
 
 FORMATS = ("zarr", "lerobot")
 PLANNERS = {
     "default": {},
-    "fast": {"localize": (), "refine_gap": None, "improvement_rounds": 0},
+    "fast": {
+        "build": BuildOptions(localize="none"),
+        "refine": RefineOptions(gap=None),
+        "round": RoundOptions(improvement_rounds=0),
+    },
 }
-"""Planner presets: PushingConfig fields set over its defaults. ``fast`` skips what only
+"""Planner presets: PushingConfig stage options set over its defaults. ``fast`` skips what only
 tightens the certificate or polishes a plan with a weak one (localizing matrices, the
 refinement, improvement rounds): on four public box instances, planning CPU time
 4.5 / 19.5 / 10.4 / 12.6 s → 4.5 / 8.1 / 5.2 / 4.6 s, costs +0 / 0 / 4.6 / 8.8 %."""
