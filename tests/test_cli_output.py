@@ -34,9 +34,10 @@ def pushed(tmp_path_factory):
 def test_a_plan_prints_a_few_stage_lines_and_logs_everything_to_its_folder(pushed):
     done, out = pushed
     lines = done.stderr.splitlines()
-    assert 5 <= len(lines) <= 8, done.stderr
+    assert 8 <= len(lines) <= 10, done.stderr
     assert lines[0] == f"planning a push of 'triangle'; log: {out / 'contactplan.log'}"
-    assert [line[:5] for line in lines[1:4]] == ["[1/3]", "[2/3]", "[3/3]"]
+    stages = ("build", "relax", "round", "refine", "certify")
+    assert [line.split(":")[0] for line in lines[1:6]] == [f"[{k}/5] {name}" for k, name in enumerate(stages, 1)]
     assert lines[-2].startswith("plan: cost ") and lines[-2].endswith(f"-> {out / 'plan.json'}")
     assert lines[-1].startswith("wrote plan.png, plan.gif, plan.mp4 in ")
     assert not any(word in done.stderr for word in ("INFO", "drake", "Traceback", "\r"))
