@@ -35,9 +35,10 @@ from contactplan.errors import ContactPlanError
 from contactplan.pushing.problem import rotation
 from contactplan.pushing.reference import wrap_angle
 from contactplan.sim.mpc import FaceMPC, MPCConfig
-from contactplan.sim.open_loop import PlanMotion, Recorder, Simulation, place
+from contactplan.sim.open_loop import PlanMotion, place, prepare, run_recorded, unreachable
 from contactplan.sim.pusher_slider import FaceModel
-from contactplan.sim.scene import SimConfig, build_scene
+from contactplan.sim.record import Recorder, Simulation
+from contactplan.sim.scene import SimConfig, build_scene, make_robot
 
 log = logging.getLogger(__name__)
 
@@ -229,68 +230,168 @@ def _off_goal(pose: np.ndarray, goal: np.ndarray, mpc: MPCConfig) -> bool:
     )
 
 
+class _Execution:
+    """The plan in execution: document, motion, controller and the time its plan started;
+    swapped when the rest of the plan is solved again or a new plan is made."""
+
+    def __init__(self, document: dict, origin_s: float, mpc: MPCConfig, mu: float | None) -> None:
+        self.document, self.origin_s = document, origin_s
+        self.motion = PlanMotion.from_document(document)
+        self.follower = PlanFollower(document, self.motion, mpc, mu)
+        self.resolved_after: set[int] = set()
+        self.last_solve_s = 0.0
+
+    def contacts_done(self, t: float) -> int | None:
+        """How many contact phases lie behind, when ``t`` falls in a free phase that follows a
+        contact and precedes another; else None."""
+        f = self.follower
+        index = f._phase(t - self.origin_s - f.delay_s)
+        cut = f.phases
+        if cut[index].face is not None or index == 0 or cut[index - 1].face is None:
+            return None
+        if not any(p.face is not None for p in cut[index + 1 :]):
+            return None
+        return sum(p.face is not None for p in cut[:index])
+
+    def in_contact(self, t: float, mpc: MPCConfig) -> tuple[int, float] | None:
+        """(index of the contact, fraction of it done) when ``t`` falls in a contact phase at
+        least ``mpc.resolve_period_s`` after its start or the last solve, with at least that
+        much of it left; else None."""
+        f = self.follower
+        t_plan = t - self.origin_s - f.delay_s
+        index = f._phase(t_plan)
+        phase = f.phases[index]
+        if phase.face is None or t_plan < 0 or t_plan > phase.t_end_s - mpc.resolve_period_s:
+            return None
+        if t_plan - max(phase.t_start_s, self.last_solve_s) < mpc.resolve_period_s:
+            return None
+        return sum(p.face is not None for p in f.phases[:index]), (t_plan - phase.t_start_s) / (phase.t_end_s - phase.t_start_s)
+
+
+def _resolve(execution: _Execution, pose, pusher, config: SimConfig, done: int, progress: float | None = None):
+    """The rest of the plan solved again from the measured state (:func:`resolve_sequence`)."""
+    from contactplan.pushing.sequence import SequenceConfig, SequenceStatus, resolve_sequence
+
+    execution.resolved_after.add(done)
+    execution.last_solve_s = float("inf")
+    solution = resolve_sequence(execution.document, config.reference or SequenceConfig(), pose, pusher, first_contact=done, progress=progress)
+    if solution.status is not SequenceStatus.SOLVED:
+        log.info("closed loop: solving the rest of the plan again after contact %d failed (%s)", done, solution.solver_status)
+    return solution
+
+
 def simulate_closed_loop(
     document: dict,
     config: SimConfig | None = None,
     mpc: MPCConfig | None = None,
     replan: Callable[[np.ndarray, np.ndarray], dict] | None = None,
+    meshcat=None,
 ) -> Simulation:
     """Execute the plan ``document`` under feedback (see module docstring).
+
+    After each contact that another one follows, the rest of the plan's mode sequence is
+    solved again from the measured slider pose and pusher position
+    (``mpc.resolve_contacts``, :func:`contactplan.pushing.sequence.resolve_sequence`): the
+    next contact absorbs what the last one missed. The new plan replaces the old one once the
+    solve's wall time has passed in simulated time (the pusher meanwhile goes on along the old
+    plan's free path), as on a robot whose controller solves while it moves.
 
     With ``replan`` (e.g. :func:`contactplan.sim.replan.replanner`), a plan that ends
     with the slider more than ``mpc.replan_position_m`` or ``mpc.replan_angle_rad`` from
     the goal is followed by a new one, ``replan(pose, pusher)`` from the measured slider
     pose and pusher position, at most ``mpc.max_replans`` times. A failed replan ends the
-    run (logged), it does not raise.
+    run (logged), it does not raise. ``meshcat``: a pydrake Meshcat to draw in and record the run.
 
     Raises:
         InputError: the plan is malformed.
     """
     config, mpc = config or SimConfig(), mpc or MPCConfig()
-    motion = PlanMotion.from_document(document)
-    scene = build_scene(document, config)
-    simulator, plant_context = place(scene, motion, config)
-    follower = PlanFollower(document, motion, mpc, config.friction_pusher)
-    recorder = Recorder(scene, plant_context, motion)
+    prepared = prepare(document, config)
+    if not prepared.reachable:
+        return unreachable(prepared, config, "closed_loop")
+    scene = build_scene(prepared.reference, config, None, make_robot(config, prepared.start_q), meshcat)
+    simulator, root = place(scene, prepared.motion, config)
+    mu = config.friction_pusher
+    execution = _Execution(prepared.reference, config.hold_s, mpc, mu)
+    recorder = Recorder(scene, root, execution.motion, prepared.reference["slider"]["vertices"])
     period = mpc.control_period_s
     samples_per_period = max(1, int(round(period / config.sample_period_s)))
-    log.info("closed loop: %d phases, control every %.3f s, %.1f s of plan", len(follower.phases), period, motion.t[-1])
+    log.info("closed loop on the %s: %d phases, control every %.3f s, %.1f s of plan", config.robot, len(execution.follower.phases), period, execution.motion.t[-1])
+    stats = {"families": Counter(), "delays": 0.0, "replan_times": [], "replan_costs": [], "resolve_times": [], "resolve_failures": 0}
+    pending = None
+    state = {"t": 0.0}
+
+    def swap(new: _Execution) -> None:
+        nonlocal execution
+        stats["families"] += execution.follower.families
+        stats["delays"] += execution.follower.delay_s
+        execution = new
+        recorder.motion = new.motion
+
+    def run() -> None:
+        nonlocal pending
+        t, report_at = 0.0, 0.0
+        recorder.sample(0.0, -config.hold_s, execution.motion.p[0])
+        while True:
+            f = execution.follower
+            duration = execution.origin_s + execution.motion.t[-1] + f.delay_s + config.settle_s
+            if pending is not None and t >= pending[1] - 1e-9:
+                swap(_Execution(pending[0], t, mpc, mu))
+                pending = None
+                continue
+            if t >= duration - 1e-9:
+                if replan is None or len(stats["replan_times"]) >= mpc.max_replans or not _off_goal(recorder.pose(), execution.motion.goal, mpc):
+                    break
+                try:
+                    new_document = replan(recorder.pose(), recorder.pusher_position())
+                except ContactPlanError as exc:
+                    log.warning("closed loop: planning again from the measured pose failed: %s", exc)
+                    break
+                stats["replan_times"].append(t)
+                stats["replan_costs"].append(float(new_document["cost"]))
+                swap(_Execution(new_document, t, mpc, mu))
+                log.info("closed loop: plan %d from the measured pose, %.1f s", len(stats["replan_times"]), execution.motion.t[-1])
+                continue
+            done = execution.contacts_done(t) if mpc.resolve_contacts and pending is None else None
+            inside = execution.in_contact(t, mpc) if mpc.resolve_in_contact and pending is None else None
+            if (done is not None and done not in execution.resolved_after) or inside is not None:
+                if inside is not None:
+                    done, progress = inside
+                else:
+                    progress = None
+                solution = _resolve(execution, recorder.pose(), recorder.pusher_position(), config, done, progress)
+                stats["resolve_times"].append(solution.solve_time_s)
+                if solution.document is not None:
+                    pending = (solution.document, t + (solution.solve_time_s if mpc.solve_latency else 0.0))
+                else:
+                    stats["resolve_failures"] += 1
+            desired = f.desired_state(t - execution.origin_s, recorder.pose(), recorder.pusher_position(), period)
+            start = desired[:2] - desired[2:] * period
+            scene.ramp.FixValue(root, np.array([start[0], start[1], desired[2], desired[3], t]))
+            for j in range(1, samples_per_period + 1):
+                now = t + period * j / samples_per_period
+                simulator.AdvanceTo(now)
+                recorder.sample(now, now - execution.origin_s - f.delay_s, start + desired[2:] * (now - t))
+            t += period
+            state["t"] = t
+            if t >= report_at:
+                log.info("  t = %.2f s of %.2f s", t, duration)
+                report_at += duration / 10
+
     started = time.perf_counter()
-    t, origin, report_at = 0.0, config.hold_s, 0.0
-    families: Counter = Counter()
-    delays, replan_times, replan_costs = 0.0, [], []
-    recorder.sample(0.0, -config.hold_s, motion.p[0])
-    while True:
-        duration = origin + motion.t[-1] + follower.delay_s + config.settle_s
-        if t >= duration - 1e-9:
-            if replan is None or len(replan_times) >= mpc.max_replans or not _off_goal(recorder.pose(), motion.goal, mpc):
-                break
-            try:
-                document = replan(recorder.pose(), recorder.pusher_position())
-            except ContactPlanError as exc:
-                log.warning("closed loop: planning again from the measured pose failed: %s", exc)
-                break
-            replan_times.append(t)
-            replan_costs.append(float(document["cost"]))
-            families += follower.families
-            delays += follower.delay_s
-            motion = PlanMotion.from_document(document)
-            follower = PlanFollower(document, motion, mpc, config.friction_pusher)
-            recorder.motion, origin = motion, t
-            log.info("closed loop: plan %d from the measured pose, %.1f s, cost %.4g", len(replan_times), motion.t[-1], document["cost"])
-            continue
-        desired = follower.desired_state(t - origin, recorder.pose(), recorder.pusher_position(), period)
-        scene.desired_state.FixValue(plant_context, desired)
-        for j in range(1, samples_per_period + 1):
-            now = t + period * j / samples_per_period
-            simulator.AdvanceTo(now)
-            recorder.sample(now, now - origin - follower.delay_s, desired[:2])
-        t += period
-        if t >= report_at:
-            log.info("  t = %.2f s of %.2f s", t, duration)
-            report_at += duration / 10
+    run_recorded(scene, simulator, run, meshcat)
     result = recorder.result(config, time.perf_counter() - started, "closed_loop")
-    result.metrics["mpc_families"] = dict(families + follower.families)
-    result.metrics["contact_extension_s"] = delays + follower.delay_s
-    result.metrics.update(replans=len(replan_times), replan_times_s=replan_times, replan_costs=replan_costs)
+    result.reference = prepared.reference
+    stats["families"] += execution.follower.families
+    result.metrics.update(
+        reference=prepared.reference_status,
+        mpc_families=dict(stats["families"]),
+        contact_extension_s=stats["delays"] + execution.follower.delay_s,
+        resolves=len(stats["resolve_times"]) - stats["resolve_failures"],
+        resolve_failures=stats["resolve_failures"],
+        resolve_times_s=stats["resolve_times"],
+        replans=len(stats["replan_times"]),
+        replan_times_s=stats["replan_times"],
+        replan_costs=stats["replan_costs"],
+    )
     return result

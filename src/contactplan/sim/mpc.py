@@ -66,6 +66,14 @@ class MPCConfig:
         replan_position_m, replan_angle_rad: final error against the goal above which the
             closed loop, given a replanner, plans again from the measured state ...
         max_replans: ... at most this many times.
+        resolve_contacts: after each contact that another follows, solve the rest of the
+            plan's mode sequence again from the measured state (:mod:`contactplan.pushing.sequence`).
+        resolve_in_contact: also solve it again during a contact, every ``resolve_period_s``
+            of it (the contact point fixed where the pusher is): the rest of the contact
+            steers from the measured pose to the goal of the contact sequence.
+        resolve_period_s: see ``resolve_in_contact``.
+        solve_latency: the solved plan takes over only once the solve's wall time has passed
+            in simulated time (as on a robot); False: at once.
     """
 
     control_period_s: float = 0.05
@@ -90,6 +98,10 @@ class MPCConfig:
     max_extension_s: float = 2.0
     contact_gap_m: float = 0.003
     approach_speed_mps: float = 0.05
+    resolve_contacts: bool = True
+    resolve_in_contact: bool = True
+    resolve_period_s: float = 0.25
+    solve_latency: bool = True
 
 
 class FaceMPC:

@@ -1,14 +1,16 @@
-"""Open-loop replay of a pushing plan in a Drake simulation.
+"""Executing a pushing plan in Drake: preparing the reference, and the open-loop replay.
 
-The pusher is commanded along the plan's continuous-time motion
-(:mod:`contactplan.pushing.reference`) and the slider does whatever the simulated
-contact dynamics make it do. Comparing the simulated slider pose with the plan's
-measures how well the quasi-static model (ellipsoidal limit surface, sticking contact,
-forward-Euler knots) predicts a dynamic, compliant, frictional world:
+:func:`prepare` is what both executions do first: read the plan, solve its mode sequence
+again densely and inside a friction margin (``SimConfig.reference``,
+:func:`contactplan.pushing.sequence.resolve_sequence`; the plan's own knots if that fails),
+and, for the arm, check by inverse kinematics that the finger can follow the reference's
+pusher path (:mod:`contactplan.sim.reach`). A plan out of the arm's reach is not executed;
+its :class:`~contactplan.sim.record.Simulation` says ``reachable = False``.
 
-* final error: ‖p_WS(T) − p_goal‖ and |θ(T) − θ_goal| (wrapped to (−π, π]);
-* largest deviation from the plan's slider pose along the way;
-* pusher tracking error (how well the PD followed its command, a sanity check).
+:func:`simulate_plan` then commands the pusher along the reference's continuous-time motion
+(:mod:`contactplan.pushing.reference`), and the slider does whatever the simulated contact
+dynamics make it do: the final error measures how well the quasi-static model (ellipsoidal
+limit surface, sticking contact) predicts a dynamic, compliant, frictional world.
 """
 
 from __future__ import annotations
@@ -16,22 +18,21 @@ from __future__ import annotations
 import logging
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from contactplan.errors import InputError, check_finite
-from contactplan.pushing.reference import contact_intervals, interpolate_knots, wrap_angle
-from contactplan.sim.scene import SimConfig, build_scene
+from contactplan.pushing.reference import contact_intervals, interpolate_knots
+from contactplan.sim.record import Recorder, Simulation, plan_metrics
+from contactplan.sim.scene import SimConfig, build_scene, make_robot
 
 log = logging.getLogger(__name__)
-
-SIM_FORMAT = "contactplan.pushing.sim/1"
 
 
 @dataclass(frozen=True)
 class PlanMotion:
-    """The arrays of a plan document that a replay needs, validated."""
+    """The arrays of a plan document that an execution needs, validated."""
 
     t: np.ndarray
     q: np.ndarray
@@ -39,6 +40,7 @@ class PlanMotion:
     contact: np.ndarray
     goal: np.ndarray
     faces: tuple[int | None, ...] = ()
+    radius_m: float = 0.015
 
     @classmethod
     def from_document(cls, document: dict) -> "PlanMotion":
@@ -50,7 +52,8 @@ class PlanMotion:
             f = np.array([k["force"] for k in knots], dtype=float).reshape(-1, 2)
             goal = np.asarray(document["goal"], dtype=float).reshape(3)
             faces = tuple(None if k.get("contact_face") is None else int(k["contact_face"]) for k in knots)
-            for key in ("mass", "pusher_radius", "friction", "slider"):
+            radius = float(document["pusher_radius"])
+            for key in ("mass", "friction", "slider"):
                 document[key]
         except (KeyError, TypeError, ValueError) as exc:
             raise InputError(f"malformed pushing plan: {exc!r}") from None
@@ -60,53 +63,85 @@ class PlanMotion:
             check_finite(name, values, "pushing plan")
         if np.any(np.diff(t) < 0) or t[-1] <= t[0]:
             raise InputError("knot times of the pushing plan must increase.")
-        return cls(t - t[0], q, p, contact_intervals(f), goal, faces)
+        return cls(t - t[0], q, p, contact_intervals(f), goal, faces, radius)
 
     def state_at(self, time_s: float) -> tuple[np.ndarray, np.ndarray]:
         pose, pusher, _ = interpolate_knots(self.t, self.q, self.p, self.contact, time_s)
         return pose, pusher
 
+    def pusher_path(self, period_s: float = 0.05) -> np.ndarray:
+        """The pusher centre every ``period_s`` and at every knot (N × 2)."""
+        times = np.union1d(np.arange(0.0, self.t[-1], period_s), self.t)
+        return np.array([self.state_at(s)[1] for s in times])
 
-@dataclass
-class Simulation:
-    """A simulated replay: recorded trajectory, the plan's at the same times, metrics.
+
+@dataclass(frozen=True)
+class Prepared:
+    """A plan ready to execute.
 
     Attributes:
-        t: (M,) sample times (s); the plan starts at ``config.hold_s``.
-        slider: (M, 3) simulated slider pose (x, y, θ unwrapped) in W.
-        pusher: (M, 2) simulated pusher centre in W.
-        slider_plan: (M, 3) the plan's slider pose at the same times.
-        pusher_plan: (M, 2) the plan's pusher centre at the same times.
-        pusher_command: (M, 2) the pusher centre commanded to the robot (open loop: the
-            plan's; closed loop: the controller's).
-        metrics: final and largest errors (see module docstring), tilt, times.
-        config: the simulation parameters.
-        mode: ``"open_loop"`` or ``"closed_loop"``.
+        document: the plan as given.
+        reference: the plan executed (the dense re-solve, or ``document``).
+        motion: ``reference``'s motion.
+        reference_status: ``"resolved"`` (dense re-solve), ``"plan"`` (none asked) or the
+            re-solve's failure status (the plan's own knots are executed).
+        reachable: the finger can follow the reference's pusher path.
+        start_q: the arm's starting joint positions (None for the finger robot).
+        unreachable_point: the first pusher point out of reach, or None.
     """
 
-    t: np.ndarray
-    slider: np.ndarray
-    pusher: np.ndarray
-    slider_plan: np.ndarray
-    pusher_plan: np.ndarray
-    pusher_command: np.ndarray
-    metrics: dict
-    config: SimConfig = field(default_factory=SimConfig)
-    mode: str = "open_loop"
+    document: dict
+    reference: dict
+    motion: PlanMotion
+    reference_status: str
+    reachable: bool
+    start_q: np.ndarray | None
+    unreachable_point: tuple[float, float] | None
 
-    def to_json(self) -> dict:
-        return {
-            "format": SIM_FORMAT,
-            "mode": self.mode,
-            "metrics": self.metrics,
-            "config": asdict(self.config),
-            "t": self.t.tolist(),
-            "slider": self.slider.tolist(),
-            "pusher": self.pusher.tolist(),
-            "slider_plan": self.slider_plan.tolist(),
-            "pusher_plan": self.pusher_plan.tolist(),
-            "pusher_command": self.pusher_command.tolist(),
-        }
+
+def prepare(document: dict, config: SimConfig) -> Prepared:
+    """The reference to execute and whether the robot can reach it (see module docstring).
+
+    Raises:
+        InputError: the plan is malformed.
+    """
+    PlanMotion.from_document(document)
+    reference, status = document, "plan"
+    if config.reference is not None:
+        from contactplan.pushing.sequence import SequenceStatus, resolve_sequence
+
+        solution = resolve_sequence(document, config.reference)
+        if solution.status is SequenceStatus.SOLVED:
+            reference, status = solution.document, "resolved"
+        else:
+            status = f"{solution.status.value}: {solution.solver_status}"
+            log.warning("the plan's mode sequence could not be solved again (%s); executing its own knots", status)
+    motion = PlanMotion.from_document(reference)
+    if config.robot != "iiwa":
+        return Prepared(document, reference, motion, status, True, None, None)
+    from contactplan.sim.reach import path_reach
+
+    path = motion.pusher_path()
+    ik = path_reach(path, config.iiwa, float(reference["pusher_radius"]), config.pusher_clearance_m)
+    if not ik.reachable:
+        point = tuple(float(v) for v in path[ik.first_failure])
+        log.warning("the plan's pusher path leaves the arm's reach at (%.3f, %.3f) m", *point)
+        return Prepared(document, reference, motion, status, False, None, point)
+    return Prepared(document, reference, motion, status, True, ik.q[0], None)
+
+
+def unreachable(prepared: Prepared, config: SimConfig, mode: str) -> Simulation:
+    """The result of a plan that was not executed because the arm cannot reach it."""
+    motion = prepared.motion
+    start = motion.q[:1] + np.asarray(config.start_offset, dtype=float)
+    metrics = plan_metrics(start, motion.q[:1], motion.goal, 0.0)
+    metrics.update(
+        success=False, reachable=False, unreachable_point=list(prepared.unreachable_point), tracking_rms_m=0.0,
+        unintended_contacts=0, saturations=0, saturated_time_s=0.0, wall_time_s=0.0, simulated_time_s=0.0,
+        reference=prepared.reference_status,
+    )
+    one = np.zeros(1)
+    return Simulation(one, start, motion.p[:1], motion.q[:1], motion.p[:1], motion.p[:1], metrics, config, mode, config.robot, prepared.reference)
 
 
 def _command(motion: PlanMotion, config: SimConfig):
@@ -129,112 +164,61 @@ def _command(motion: PlanMotion, config: SimConfig):
 
 def place(scene, motion: PlanMotion, config: SimConfig):
     """A simulator with the slider at the plan's start pose (plus ``config.start_offset``)
-    and the pusher at its start."""
+    and the robot's pusher at its start."""
     from pydrake.math import RigidTransform, RotationMatrix
     from pydrake.systems.analysis import Simulator
 
     simulator = Simulator(scene.diagram)
-    plant_context = scene.plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    root = simulator.get_mutable_context()
+    plant_context = scene.plant.GetMyMutableContextFromRoot(root)
     x0, y0, theta0 = motion.q[0] + np.asarray(config.start_offset, dtype=float)
     pose = RigidTransform(RotationMatrix.MakeZRotation(theta0), [x0, y0, 0.5 * config.slider_height_m])
     scene.plant.SetFreeBodyPose(plant_context, scene.slider, pose)
-    for joint, value in zip(scene.joints, motion.p[0]):
-        joint.set_translation(plant_context, float(value))
-    return simulator, plant_context
+    scene.robot.place(scene.diagram, root, scene.plant, motion.p[0])
+    return simulator, root
 
 
-class Recorder:
-    """Samples the slider pose and the pusher centre while a simulation runs, with the pose
-    and pusher of ``motion`` (the plan being executed; the closed loop swaps it when it
-    plans again) at the same moments."""
-
-    def __init__(self, scene, plant_context, motion: PlanMotion) -> None:
-        self.scene, self.context, self.motion = scene, plant_context, motion
-        self.theta0 = float(motion.q[0, 2])
-        self.t, self.slider, self.pusher, self.plan_states, self.commands, self.tilt = [], [], [], [], [], 0.0
-
-    def pose(self) -> np.ndarray:
-        """Current (x, y, θ) of the slider in W (θ in (−π, π])."""
-        from pydrake.math import RollPitchYaw
-
-        X_WS = self.scene.plant.EvalBodyPoseInWorld(self.context, self.scene.slider)
-        return np.array([*X_WS.translation()[:2], RollPitchYaw(X_WS.rotation()).yaw_angle()])
-
-    def pusher_position(self) -> np.ndarray:
-        return np.array([joint.get_translation(self.context) for joint in self.scene.joints])
-
-    def sample(self, t: float, t_plan: float, command: np.ndarray | None = None) -> None:
-        """Record the state at simulation time ``t``, when the pusher follows the plan at
-        ``t_plan``; ``command``: the pusher centre commanded then (default: the plan's)."""
-        from pydrake.math import RollPitchYaw
-
-        X_WS = self.scene.plant.EvalBodyPoseInWorld(self.context, self.scene.slider)
-        rpy = RollPitchYaw(X_WS.rotation())
-        self.t.append(t)
-        self.slider.append([*X_WS.translation()[:2], rpy.yaw_angle()])
-        self.pusher.append(self.pusher_position())
-        self.plan_states.append(self.motion.state_at(max(0.0, t_plan)))
-        self.commands.append(self.plan_states[-1][1] if command is None else np.asarray(command, dtype=float)[:2].copy())
-        self.tilt = max(self.tilt, abs(rpy.roll_angle()), abs(rpy.pitch_angle()))
-
-    def result(self, config: SimConfig, wall_s: float, mode: str) -> Simulation:
-        """The recorded run against the plan, with its metrics (and a log line)."""
-        t = np.array(self.t)
-        slider = np.array(self.slider)
-        slider[:, 2] = np.unwrap(np.concatenate([[self.theta0], slider[:, 2]]))[1:]
-        pusher = np.array(self.pusher)
-        check_finite("simulated slider poses", slider, "simulation")
-        slider_plan = np.array([s[0] for s in self.plan_states])
-        pusher_plan = np.array([s[1] for s in self.plan_states])
-        pusher_command = np.array(self.commands)
-        metrics = plan_metrics(slider, slider_plan, self.motion.goal, self.tilt)
-        metrics.update(wall_time_s=wall_s, simulated_time_s=float(t[-1]))
-        log.info(
-            "%s: final error %.1f mm, %.2f deg; largest deviation from the plan %.1f mm, %.2f deg (%.1f s wall)",
-            mode.replace("_", " "),
-            1e3 * metrics["final_position_error_m"],
-            math.degrees(metrics["final_angle_error_rad"]),
-            1e3 * metrics["max_position_deviation_m"],
-            math.degrees(metrics["max_angle_deviation_rad"]),
-            wall_s,
-        )
-        return Simulation(t, slider, pusher, slider_plan, pusher_plan, pusher_command, metrics, config, mode)
+def run_recorded(scene, simulator, recorder_run, meshcat) -> None:
+    """Run ``recorder_run()`` with the Meshcat recording on (if any), then publish it."""
+    if scene.visualizer is not None:
+        scene.visualizer.StartRecording(False)
+    try:
+        recorder_run()
+    finally:
+        if scene.visualizer is not None:
+            scene.visualizer.StopRecording()
+            scene.visualizer.PublishRecording()
 
 
-def simulate_plan(document: dict, config: SimConfig | None = None) -> Simulation:
-    """Replay the plan ``document`` open loop and measure how far the slider ends from the goal.
+def simulate_plan(document: dict, config: SimConfig | None = None, meshcat=None) -> Simulation:
+    """Replay the plan ``document`` open loop (see module docstring); ``meshcat``: a pydrake
+    Meshcat to draw in and record the run.
 
     Raises:
         InputError: the plan is malformed.
     """
     config = config or SimConfig()
-    motion = PlanMotion.from_document(document)
-    scene = build_scene(document, config, _command(motion, config))
-    simulator, plant_context = place(scene, motion, config)
+    prepared = prepare(document, config)
+    if not prepared.reachable:
+        return unreachable(prepared, config, "open_loop")
+    motion = prepared.motion
+    trajectory = _command(motion, config)
+    scene = build_scene(prepared.reference, config, trajectory, make_robot(config, prepared.start_q), meshcat)
+    simulator, root = place(scene, motion, config)
     duration = config.hold_s + motion.t[-1] + config.settle_s
     samples = np.arange(0.0, duration + 0.5 * config.sample_period_s, config.sample_period_s)
-    log.info("simulating %.1f s of plan (+%.1f s hold, %.1f s settle) at dt = %g s", motion.t[-1], config.hold_s, config.settle_s, config.time_step_s)
-    recorder = Recorder(scene, plant_context, motion)
+    log.info("simulating %.1f s of plan (+%.1f s hold, %.1f s settle) on the %s", motion.t[-1], config.hold_s, config.settle_s, config.robot)
+    recorder = Recorder(scene, root, motion, prepared.reference["slider"]["vertices"])
     started = time.perf_counter()
-    report_every = max(1, len(samples) // 10)
-    for k, t in enumerate(samples):
-        simulator.AdvanceTo(float(t))
-        recorder.sample(float(t), float(t) - config.hold_s)
-        if k % report_every == 0:
-            log.info("  t = %.2f s of %.2f s", t, duration)
+
+    def run() -> None:
+        for t in samples:
+            simulator.AdvanceTo(float(t))
+            recorder.sample(float(t), float(t) - config.hold_s, trajectory.value(float(t)).ravel())
+
+    run_recorded(scene, simulator, run, meshcat)
     result = recorder.result(config, time.perf_counter() - started, "open_loop")
-    result.metrics["max_pusher_tracking_error_m"] = float(np.linalg.norm(result.pusher - result.pusher_plan, axis=1).max())
+    result.reference = prepared.reference
+    result.metrics["reference"] = prepared.reference_status
+    result.metrics["max_pusher_tracking_error_m"] = float(np.linalg.norm(result.pusher - result.pusher_command, axis=1).max())
     return result
-
-
-def plan_metrics(slider, slider_plan, goal, tilt) -> dict:
-    """Final error against ``goal`` and largest deviation from the plan of a simulated run."""
-    deviation = np.linalg.norm(slider[:, :2] - slider_plan[:, :2], axis=1)
-    angle_deviation = np.abs(wrap_angle(slider[:, 2] - slider_plan[:, 2]))
-    return {
-        "final_position_error_m": float(np.linalg.norm(slider[-1, :2] - goal[:2])),
-        "final_angle_error_rad": float(abs(wrap_angle(slider[-1, 2] - goal[2]))),
-        "max_position_deviation_m": float(deviation.max()),
-        "max_angle_deviation_rad": float(angle_deviation.max()),
-        "max_tilt_rad": float(tilt),
-    }

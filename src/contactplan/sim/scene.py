@@ -1,9 +1,9 @@
-"""A Drake scene for replaying a pushing plan: table, slider and a position-controlled pusher.
+"""A Drake scene for executing a pushing plan: table, slider and a robot that pushes it.
 
-* Table: a rigid hydroelastic half-space z ≤ 0 in W.
-* Slider S: the plan's polygon extruded to ``slider_height_m``, mass from the plan,
-  inertia of a uniform prism. Its support should give the uniform pressure over the
-  footprint that the planner's limit surface assumes (τ_max from it):
+* Table: a rigid hydroelastic half-space z ≤ 0 in W (the plan's frame).
+* Slider S: the plan's polygon extruded to ``slider_height_m``, mass from the plan
+  (or ``SimConfig.mass_kg``), inertia of a uniform prism. Its support should give the
+  uniform pressure over the footprint that the planner's limit surface assumes (τ_max from it):
   - parts that are all rectangles (box, sugar box, T): one compliant hydroelastic Box
     per part on the rigid table. Hand-built plans that follow the limit-surface model
     exactly are reproduced to 0.2 mm for a centred push and within 3–4° over 95° of
@@ -13,22 +13,29 @@
     rests on a square grid of small spheres (point contact, ``support_spacing_m``),
     equal loads by construction, and the convex prisms, lifted clear of the table,
     only meet the pusher.
-* Pusher P: a vertical cylinder of the plan's radius on two prismatic joints (x, y),
-  driven by Drake's implicit PD actuators towards a desired state [p_WP; v_WP]. It
-  clears the table by ``pusher_clearance_m`` and touches the slider by point contact.
+* The robot (``SimConfig.robot``): ``"iiwa"``, a KUKA iiwa 7 with a finger of the plan's
+  pusher radius under joint-level control (:mod:`contactplan.sim.arm`), or ``"finger"``, a
+  cylinder of that radius on two PD-driven prismatic joints (:mod:`contactplan.sim.finger`).
+  Either way the pusher's lower end clears the table by ``pusher_clearance_m`` and it touches
+  the slider by point contact; it follows the desired pusher state of
+  :class:`~contactplan.sim.command.PusherCommand`.
 
 Friction: Drake combines the coefficients of two geometries as μ = 2 μ₁μ₂ / (μ₁ + μ₂),
 so the geometry coefficients are chosen (:func:`geometry_friction`) to give the plan's
-slider–table and pusher–slider coefficients for those two pairs.
+slider–table and pusher–slider coefficients (or the ``SimConfig`` overrides) for those pairs.
 """
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 
 from contactplan.errors import InputError
+from contactplan.pushing.sequence import SequenceConfig
+from contactplan.sim.iiwa import IiwaConfig
+
+ROBOTS = ("iiwa", "finger")
 
 
 @dataclass(frozen=True)
@@ -36,25 +43,34 @@ class SimConfig:
     """Parameters of the simulation (SI units in the names).
 
     Attributes:
+        robot: ``"iiwa"`` (default: the arm of the pushing paper's hardware) or ``"finger"``
+            (an actuated cylinder, about three times faster to simulate).
         time_step_s: period of the discrete MultibodyPlant (SAP contact solver).
         slider_height_m: extrusion height of the slider polygon.
         hydroelastic_modulus_pa: hydroelastic modulus of the compliant slider.
         hunt_crossley_dissipation_s_per_m: Hunt–Crossley dissipation of the slider.
-        pusher_mass_kg: mass of the pusher (and, again, of its x carriage).
-        pusher_stiffness_n_per_m: PD stiffness of each pusher joint.
-        pusher_damping_ns_per_m: PD damping of each pusher joint.
+        pusher_mass_kg: mass of the finger robot's pusher (and, again, of its x carriage).
+        pusher_stiffness_n_per_m: PD stiffness of each of the finger robot's joints.
+        pusher_damping_ns_per_m: PD damping of each of the finger robot's joints.
         pusher_clearance_m: gap between the pusher's lower end and the table.
+        support_spacing_m, support_radius_m: point supports of non-rectangular sliders.
         hold_s: time the pusher waits at its start while the slider settles.
-        settle_s: time simulated after the plan ends.
-        command_rate_hz: samples per second of the pusher command (plus every knot).
+        settle_s: time simulated after the plan ends (the success criterion is read then).
+        command_rate_hz: samples per second of the open-loop pusher command (plus every knot).
         sample_period_s: period of the recorded trajectory.
         start_offset: displacement (dx m, dy m, dθ rad) of the simulated slider's initial
             pose from the plan's start, to test how execution copes with a misplaced slider.
-        friction_pusher: pusher–slider friction coefficient of the simulated world;
-            None (default) takes the plan's. A plan made with a smaller coefficient than
-            the world's keeps its forces inside the world's friction cone.
+        friction_pusher: pusher–slider friction coefficient of the simulated world; None
+            (default) takes the plan's.
+        friction_table: slider–table friction coefficient of the world; None: the plan's.
+        mass_kg: slider mass of the world; None: the plan's.
+        reference: how the plan's mode sequence is solved again, densely and inside a
+            friction-cone margin, before it is executed (:mod:`contactplan.pushing.sequence`);
+            None executes the plan's own knots.
+        iiwa: placement and control of the arm (``robot="iiwa"``).
     """
 
+    robot: str = "iiwa"
     time_step_s: float = 1e-3
     slider_height_m: float = 0.05
     hydroelastic_modulus_pa: float = 1e6
@@ -71,24 +87,41 @@ class SimConfig:
     sample_period_s: float = 0.02
     start_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     friction_pusher: float | None = None
+    friction_table: float | None = None
+    mass_kg: float | None = None
+    reference: SequenceConfig | None = field(default_factory=SequenceConfig)
+    iiwa: IiwaConfig = field(default_factory=IiwaConfig)
 
     def __post_init__(self) -> None:
-        for name, value in asdict(self).items():
-            if name == "friction_pusher" and value is None:
+        if self.robot not in ROBOTS:
+            raise InputError(f"SimConfig.robot must be one of {', '.join(ROBOTS)}; got {self.robot!r}.")
+        offset = np.asarray(self.start_offset, dtype=float).ravel()
+        if len(offset) != 3 or not np.all(np.isfinite(offset)):
+            raise InputError(f"SimConfig.start_offset must be three finite numbers (dx, dy, dθ); got {self.start_offset!r}.")
+        for item in fields(self):
+            value = getattr(self, item.name)
+            if item.name in ("robot", "start_offset", "reference", "iiwa"):
                 continue
-            if name == "start_offset":
-                if len(value) != 3 or not np.all(np.isfinite(np.asarray(value, dtype=float))):
-                    raise InputError(f"SimConfig.start_offset must be three finite numbers (dx, dy, dθ); got {value!r}.")
+            optional = item.name in ("friction_pusher", "friction_table", "mass_kg")
+            if optional and value is None:
                 continue
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
-                raise InputError(f"SimConfig.{name} must be a non-negative finite number; got {value!r}.")
-            zero_ok = name in ("hold_s", "settle_s", "pusher_clearance_m", "hunt_crossley_dissipation_s_per_m")
+                raise InputError(f"SimConfig.{item.name} must be a non-negative finite number; got {value!r}.")
+            zero_ok = item.name in ("hold_s", "settle_s", "pusher_clearance_m", "hunt_crossley_dissipation_s_per_m")
             if value == 0 and not zero_ok:
-                raise InputError(f"SimConfig.{name} must be positive; got {value!r}.")
+                raise InputError(f"SimConfig.{item.name} must be positive; got {value!r}.")
         if self.sample_period_s < self.time_step_s:
             raise InputError(
                 f"SimConfig.sample_period_s ({self.sample_period_s}) must not be shorter than time_step_s ({self.time_step_s})."
             )
+
+    def world(self, document: dict) -> dict[str, float]:
+        """The simulated world's mass (kg) and friction coefficients: the plan's unless overridden."""
+        return {
+            "mass_kg": float(document["mass"]) if self.mass_kg is None else float(self.mass_kg),
+            "friction_table": float(document["friction"]["table"]) if self.friction_table is None else float(self.friction_table),
+            "friction_pusher": float(document["friction"]["pusher"]) if self.friction_pusher is None else float(self.friction_pusher),
+        }
 
 
 def geometry_friction(mu_table: float, mu_pusher: float) -> dict[str, float]:
@@ -150,21 +183,29 @@ def planar_second_moments(outline: np.ndarray) -> tuple[float, float, float]:
 
 @dataclass
 class Scene:
-    """The built diagram and the handles the replay needs.
+    """The built diagram and the handles an execution needs.
 
-    ``command`` is the pusher's trajectory source, or None when a controller sets the
-    plant's desired-state input itself (``desired_state``, [x, y, ẋ, ẏ] of the pusher).
+    Attributes:
+        diagram, plant: the Drake diagram and its MultibodyPlant.
+        slider: the slider body.
+        robot: the robot (:class:`~contactplan.sim.finger.FingerRobot` or
+            :class:`~contactplan.sim.arm.IiwaRobot`).
+        command: the :class:`~contactplan.sim.command.PusherCommand` system.
+        ramp: the diagram's input port of the closed loop's command ramp, or None (open loop).
+        visualizer: the MeshcatVisualizer, or None.
     """
 
     diagram: object
     plant: object
     slider: object
-    joints: tuple[object, object]
+    robot: object
     command: object
-    desired_state: object
+    ramp: object
+    visualizer: object = None
 
 
-def _proximity(mu: float, kind: str | None, config: SimConfig):
+def proximity(mu: float, kind: str | None, config: SimConfig):
+    """Proximity properties: friction ``mu``, and ``kind`` "compliant" / "rigid" hydroelastic or None (point contact)."""
     from pydrake.geometry import (
         AddCompliantHydroelasticProperties,
         AddContactMaterial,
@@ -185,32 +226,12 @@ def _proximity(mu: float, kind: str | None, config: SimConfig):
     return props
 
 
-def build_scene(document: dict, config: SimConfig, command=None) -> Scene:
-    """Build the scene for plan ``document``; ``command`` is the pusher's desired state,
-    a pydrake trajectory of p_WP (m) whose value and first derivative drive the PD, or
-    None to leave the desired-state input to a controller."""
-    from pydrake.geometry import Box, Convex, Cylinder, HalfSpace, Sphere
+def _add_slider(plant, document: dict, config: SimConfig, mass: float, mu_slider: float):
+    from pydrake.geometry import Box, Convex, Sphere
     from pydrake.math import RigidTransform, RotationMatrix
-    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
-    from pydrake.multibody.tree import PdControllerGains, PrismaticJoint, RotationalInertia, SpatialInertia
-    from pydrake.systems.framework import DiagramBuilder
-    from pydrake.systems.primitives import TrajectorySource
+    from pydrake.multibody.tree import RotationalInertia, SpatialInertia
 
-    mu_pusher = document["friction"]["pusher"] if config.friction_pusher is None else config.friction_pusher
-    friction = geometry_friction(float(document["friction"]["table"]), float(mu_pusher))
     height = config.slider_height_m
-    builder = DiagramBuilder()
-    plant, _ = AddMultibodyPlant(
-        MultibodyPlantConfig(
-            time_step=config.time_step_s,
-            contact_model="hydroelastic_with_fallback",
-            discrete_contact_approximation="sap",
-        ),
-        builder,
-    )
-    plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(), HalfSpace(), "table", _proximity(friction["table"], "rigid", config))
-
-    mass = float(document["mass"])
     area, i_x, i_y = planar_second_moments(np.asarray(document["slider"]["vertices"], dtype=float))
     density = mass / area
     inertia = RotationalInertia(
@@ -219,53 +240,78 @@ def build_scene(document: dict, config: SimConfig, command=None) -> Scene:
     slider = plant.AddRigidBody("slider", SpatialInertia.MakeFromCentralInertia(mass, np.zeros(3), inertia))
     parts = [np.asarray(part, dtype=float) for part in document["slider"]["parts"]]
     boxes = [rectangle(part) for part in parts]
-    hydroelastic = all(box is not None for box in boxes)
-    if hydroelastic:
+    colour = np.array([0.2, 0.45, 0.8, 1.0])
+    if all(box is not None for box in boxes):
         for k, (centre, size, angle) in enumerate(boxes):
-            plant.RegisterCollisionGeometry(
-                slider,
-                RigidTransform(RotationMatrix.MakeZRotation(angle), [centre[0], centre[1], 0.0]),
-                Box(size[0], size[1], height),
-                f"slider_part_{k}",
-                _proximity(friction["slider"], "compliant", config),
-            )
-    else:
-        lift = 2 * config.support_radius_m
-        for k, part in enumerate(parts):
-            ring = np.ones((len(part), 1))
-            points = np.vstack([np.hstack([part, (lift - 0.5 * height) * ring]), np.hstack([part, 0.5 * height * ring])]).T
-            shape = Convex(np.asfortranarray(points), f"slider_part_{k}")
-            plant.RegisterCollisionGeometry(slider, RigidTransform(), shape, f"slider_part_{k}", _proximity(friction["slider"], None, config))
-        for k, point in enumerate(support_points(parts, config.support_spacing_m)):
-            plant.RegisterCollisionGeometry(
-                slider,
-                RigidTransform([point[0], point[1], config.support_radius_m - 0.5 * height]),
-                Sphere(config.support_radius_m),
-                f"support_{k}",
-                _proximity(friction["slider"], None, config),
-            )
+            pose = RigidTransform(RotationMatrix.MakeZRotation(angle), [centre[0], centre[1], 0.0])
+            plant.RegisterCollisionGeometry(slider, pose, Box(size[0], size[1], height), f"slider_part_{k}", proximity(mu_slider, "compliant", config))
+            plant.RegisterVisualGeometry(slider, pose, Box(size[0], size[1], height), f"slider_visual_{k}", colour)
+        return slider
+    lift = 2 * config.support_radius_m
+    for k, part in enumerate(parts):
+        ring = np.ones((len(part), 1))
+        points = np.vstack([np.hstack([part, (lift - 0.5 * height) * ring]), np.hstack([part, 0.5 * height * ring])]).T
+        shape = Convex(np.asfortranarray(points), f"slider_part_{k}")
+        plant.RegisterCollisionGeometry(slider, RigidTransform(), shape, f"slider_part_{k}", proximity(mu_slider, None, config))
+        plant.RegisterVisualGeometry(slider, RigidTransform(), shape, f"slider_visual_{k}", colour)
+    for k, point in enumerate(support_points(parts, config.support_spacing_m)):
+        plant.RegisterCollisionGeometry(
+            slider,
+            RigidTransform([point[0], point[1], config.support_radius_m - 0.5 * height]),
+            Sphere(config.support_radius_m),
+            f"support_{k}",
+            proximity(mu_slider, None, config),
+        )
+    return slider
 
-    radius = float(document["pusher_radius"])
-    carriage = plant.AddRigidBody("pusher_carriage", SpatialInertia.SolidSphereWithMass(config.pusher_mass_kg, 0.01))
-    pusher = plant.AddRigidBody(
-        "pusher", SpatialInertia.SolidCylinderWithMass(config.pusher_mass_kg, radius, height, [0.0, 0.0, 1.0])
+
+def make_robot(config: SimConfig, start_q=None):
+    """The robot of ``config.robot``; ``start_q``: the arm's joint positions at the start (iiwa)."""
+    if config.robot == "finger":
+        from contactplan.sim.finger import FingerRobot
+
+        return FingerRobot(config)
+    from contactplan.sim.arm import IiwaRobot
+
+    return IiwaRobot(config, start_q)
+
+
+def build_scene(document: dict, config: SimConfig, trajectory=None, robot=None, meshcat=None) -> Scene:
+    """Build the scene for plan ``document``. ``trajectory``: the pusher's desired path p_WP(t),
+    a pydrake trajectory (open loop), or None for a command ramp set by a controller
+    (``Scene.ramp``); ``robot``: from :func:`make_robot` (default: ``config.robot``'s);
+    ``meshcat``: a pydrake Meshcat to draw the scene in (and record it)."""
+    from pydrake.geometry import Box, HalfSpace, MeshcatVisualizer, MeshcatVisualizerParams, Role
+    from pydrake.math import RigidTransform
+    from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
+    from pydrake.systems.framework import DiagramBuilder
+
+    from contactplan.sim.command import PusherCommand
+
+    world = config.world(document)
+    friction = geometry_friction(world["friction_table"], world["friction_pusher"])
+    builder = DiagramBuilder()
+    plant, scene_graph = AddMultibodyPlant(
+        MultibodyPlantConfig(
+            time_step=config.time_step_s,
+            contact_model="hydroelastic_with_fallback",
+            discrete_contact_approximation="sap",
+        ),
+        builder,
     )
-    joint_x = plant.AddJoint(PrismaticJoint("pusher_x", plant.world_frame(), carriage.body_frame(), [1.0, 0.0, 0.0]))
-    joint_y = plant.AddJoint(PrismaticJoint("pusher_y", carriage.body_frame(), pusher.body_frame(), [0.0, 1.0, 0.0]))
-    plant.RegisterCollisionGeometry(
-        pusher,
-        RigidTransform([0.0, 0.0, 0.5 * height + config.pusher_clearance_m]),
-        Cylinder(radius, height),
-        "pusher",
-        _proximity(friction["pusher"], None, config),
-    )
-    gains = PdControllerGains(p=config.pusher_stiffness_n_per_m, d=config.pusher_damping_ns_per_m)
-    for joint in (joint_x, joint_y):
-        plant.AddJointActuator(joint.name(), joint).set_controller_gains(gains)
+    plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(), HalfSpace(), "table", proximity(friction["table"], "rigid", config))
+    plant.RegisterVisualGeometry(plant.world_body(), RigidTransform([0.0, 0.0, -0.02]), Box(1.0, 1.0, 0.04), "table_visual", np.array([0.75, 0.7, 0.62, 1.0]))
+    slider = _add_slider(plant, document, config, world["mass_kg"], friction["slider"])
+    robot = robot or make_robot(config)
+    robot.add(plant, document, proximity(friction["pusher"], None, config))
     plant.Finalize()
-    desired = plant.get_desired_state_input_port(pusher.model_instance())
-    source = None
-    if command is not None:
-        source = builder.AddSystem(TrajectorySource(command, output_derivative_order=1))
-        builder.Connect(source.get_output_port(), desired)
-    return Scene(builder.Build(), plant, slider, (joint_x, joint_y), source, desired)
+    command = builder.AddSystem(PusherCommand(trajectory))
+    ramp = None if trajectory is not None else builder.ExportInput(command.get_input_port(), "pusher_ramp")
+    robot.connect(builder, plant, command.get_output_port())
+    visualizer = None
+    if meshcat is not None:
+        params = MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1.0 / 30.0)
+        visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
+    diagram = builder.Build()
+    diagram_ramp = diagram.get_input_port(ramp) if ramp is not None else None
+    return Scene(diagram, plant, slider, robot, command, diagram_ramp, visualizer)

@@ -1,0 +1,462 @@
+"""The continuous variables of a plan's fixed mode sequence, solved again from a given state.
+
+A plan (``contactplan.pushing.plan/1``) is a sequence of modes: free pusher motions around
+a resting slider and face contacts. With the sequence of contacted faces fixed, what is left
+is the chain of the contacts' QCQPs (:class:`~contactplan.pushing.modes.FaceContactMode`):
+contact j on face f_j with K_j knots, its first pose the last pose of contact j − 1 (the
+slider rests in between), the first contact starting at a given pose x₀ and the last one
+ending at the goal. :func:`resolve_sequence` solves that chain with SNOPT, warm-started from
+the plan's own knots, and returns it as a plan again. Used
+
+* before execution, on the whole plan, with more knots per contact (each step turns at most
+  ``SequenceConfig.step_rotation_rad``), the trapezoidal rule (its step has the direction of
+  the arc a push with a force fixed in the slider frame makes) and friction forces kept
+  inside the cone of ``friction_margin`` · μ: a reference a controller can track;
+* during execution, from the measured slider pose after a contact, on the contacts still
+  to come: the next contact absorbs the error of the last one.
+
+Free motions between contacts keep the plan's pusher path in the slider frame, its ends
+moved to the new contact points (linearly along the path), where that stays
+``pusher_clearance_m`` clear of the slider; else the pusher goes round the slider's convex
+hull at ``route_clearance_m``. The plan states the friction coefficient of the
+original problem; its forces satisfy the smaller cone, so the checker accepts it.
+"""
+
+from __future__ import annotations
+
+import enum
+import logging
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from contactplan.errors import ContactPlanError, InputError
+from contactplan.pushing.config import PhysicsConfig, PushingConfig
+from contactplan.pushing.geometry import Slider
+from contactplan.pushing.graph import face_modes
+from contactplan.pushing.modes import FaceContactMode
+from contactplan.pushing.plan import physical_knots, problem_header
+from contactplan.pushing.problem import PushingProblem, rotation
+from contactplan.pushing.reference import contact_intervals, interpolate_knots
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class SequenceConfig:
+    """How a fixed mode sequence is solved again.
+
+    Attributes:
+        step_rotation_rad: knots per contact are chosen so that the plan's turn of that
+            contact is split into steps of at most this much (rad).
+        min_knots, max_knots: bounds on the knots per contact.
+        max_step_rotation_rad: largest rotation per step the solution may make (rad).
+        friction_margin: the contact forces stay in the cone |f_t| ≤ margin · μ f_n (0 < margin ≤ 1).
+        integration: ``"trapezoidal"`` (default) or ``"euler"``.
+        pusher_clearance_m: a free pusher path moved to the new contact points must keep
+            at least this gap to the slider (m), else it is replaced by a path around it.
+        route_clearance_m: the gap such a path around the slider keeps (m).
+        workspace_m: side of the square the slider centre stays in (m); a little larger than
+            the planner's 0.6 m so that a measured pose just past its edge can still be solved.
+        major_iterations: SNOPT's major iteration limit.
+        goal_weight: when no solution reaches the goal exactly (a measured state can leave the
+            last contact unable to), the final pose's squared distance to it, times this
+            weight, is minimized instead (0: fail); the plan then ends where that solution does
+            (``stats["sequence"]["goal_reached"]`` False, and the checker reports the miss).
+    """
+
+    step_rotation_rad: float = 0.12
+    min_knots: int = 4
+    max_knots: int = 24
+    max_step_rotation_rad: float = 0.3
+    friction_margin: float = 0.7
+    integration: str = "trapezoidal"
+    pusher_clearance_m: float = 0.002
+    route_clearance_m: float = 0.01
+    workspace_m: float = 0.8
+    major_iterations: int = 400
+    goal_weight: float = 1e4
+
+    def __post_init__(self) -> None:
+        if not (0.0 < self.friction_margin <= 1.0):
+            raise InputError(f"SequenceConfig.friction_margin must lie in (0, 1]; got {self.friction_margin!r}.")
+        if not (2 <= self.min_knots <= self.max_knots):
+            raise InputError(f"SequenceConfig needs 2 ≤ min_knots ≤ max_knots; got {self.min_knots}, {self.max_knots}.")
+        if self.integration not in ("euler", "trapezoidal"):
+            raise InputError(f"SequenceConfig.integration must be 'euler' or 'trapezoidal'; got {self.integration!r}.")
+        for name in ("step_rotation_rad", "max_step_rotation_rad", "workspace_m"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0):
+                raise InputError(f"SequenceConfig.{name} must be positive; got {value!r}.")
+        if self.max_step_rotation_rad >= math.pi / 2:
+            raise InputError("SequenceConfig.max_step_rotation_rad must be below π/2.")
+
+
+class SequenceStatus(enum.Enum):
+    SOLVED = "solved"
+    NO_CONTACT = "no_contact"
+    INVALID_START = "invalid_start"
+    FAILED = "failed"
+
+
+@dataclass(frozen=True)
+class SequenceSolution:
+    """The result of :func:`resolve_sequence`.
+
+    Attributes:
+        status: SOLVED, NO_CONTACT (no contact left to solve), INVALID_START (the given state
+            is not a valid start, e.g. outside the workspace), FAILED (SNOPT found no solution).
+        document: the new plan (``contactplan.pushing.plan/1``) from the given state to the
+            goal, or None.
+        solve_time_s: wall time of building and solving the NLP.
+        solver_status: SNOPT's status, or the reason of the failure.
+        knots_per_contact: the K_j used.
+    """
+
+    status: SequenceStatus
+    document: dict | None
+    solve_time_s: float
+    solver_status: str
+    knots_per_contact: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A run of consecutive knots of one mode: ``face`` None for free motion."""
+
+    mode: str
+    face: int | None
+    knots: tuple[int, ...]
+
+
+def segments(document: dict) -> list[Segment]:
+    """The plan's modes in order, as runs of knots with the same ``mode`` name."""
+    result: list[Segment] = []
+    for k, knot in enumerate(document["knots"]):
+        face = knot.get("contact_face")
+        face = None if face is None else int(face)
+        if result and result[-1].mode == knot["mode"]:
+            result[-1] = Segment(result[-1].mode, result[-1].face, result[-1].knots + (k,))
+        else:
+            result.append(Segment(knot["mode"], face, (k,)))
+    return result
+
+
+def _problem(document: dict, config: SequenceConfig, pose, pusher) -> PushingProblem:
+    geometry = document["slider"]
+    # The plan's own outline: its face indices are the plan's contact faces.
+    slider = Slider(
+        str(geometry.get("name", "slider")),
+        tuple(np.asarray(part, dtype=float) for part in geometry["parts"]),
+        np.asarray(geometry["vertices"], dtype=float),
+    )
+    physics = PhysicsConfig(
+        mass_kg=float(document["mass"]),
+        friction_table=float(document["friction"]["table"]),
+        friction_pusher=config.friction_margin * float(document["friction"]["pusher"]),
+        pusher_radius_m=float(document["pusher_radius"]),
+    )
+    settings = PushingConfig(
+        physics=physics,
+        integration=config.integration,
+        workspace_m=config.workspace_m,
+        max_step_rotation_rad=config.max_step_rotation_rad,
+    )
+    return PushingProblem(
+        slider, np.asarray(pose, dtype=float), np.asarray(document["goal"], dtype=float),
+        np.asarray(pusher, dtype=float), np.asarray(document["pusher_goal"], dtype=float), settings,
+    )
+
+
+def _clear(parts, p_S: np.ndarray, distance_m: float) -> np.ndarray:
+    """``p_S`` (slider frame) if it lies at least ``distance_m`` from the union of ``parts``,
+    else the nearest point at that distance."""
+    from shapely.geometry import Point, Polygon
+    from shapely.ops import unary_union
+
+    shape = unary_union([Polygon(np.asarray(part, dtype=float)) for part in parts])
+    point = Point(float(p_S[0]), float(p_S[1]))
+    if shape.distance(point) >= distance_m:
+        return np.asarray(p_S, dtype=float)
+    ring = shape.buffer(distance_m).exterior
+    nearest = ring.interpolate(ring.project(point))
+    return np.array([nearest.x, nearest.y])
+
+
+class _Chain:
+    """The NLP of the contacts of ``segments[first:]`` from ``problem.start`` to its goal."""
+
+    def __init__(self, problem: PushingProblem, document: dict, segs: list[Segment], config: SequenceConfig, progress: float | None = None) -> None:
+        self.problem, self.document, self.segments, self.config = problem, document, segs, config
+        self.progress = progress
+        self.contacts = [j for j, s in enumerate(segs) if s.face is not None]
+        by_face = {m.face: m for m in face_modes(problem)}
+        rho = problem.rho
+        self.modes: dict[str, FaceContactMode] = {}
+        self.knots: list[int] = []
+        start, goal = problem.start, problem.goal
+        for n, j in enumerate(self.contacts):
+            seg = segs[j]
+            if seg.face not in by_face:
+                raise InputError(f"face {seg.face} of the plan cannot be touched by its pusher")
+            turn = abs(document["knots"][seg.knots[-1]]["slider"][2] - document["knots"][seg.knots[0]]["slider"][2])
+            if n == 0 and progress is not None:
+                turn *= 1.0 - progress
+            count = int(np.clip(math.ceil(turn / config.step_rotation_rad) + 1, config.min_knots, config.max_knots))
+            first = (start[0] / rho, start[1] / rho, math.cos(start[2]), math.sin(start[2])) if n == 0 else None
+            last = (goal[0] / rho, goal[1] / rho, math.cos(goal[2]), math.sin(goal[2])) if n == len(self.contacts) - 1 else None
+            mode = replace(by_face[seg.face], name=seg.mode, num_knots=count, first_pose=first, last_pose=last)
+            if n == 0 and progress is not None:  # the pusher sticks where it is on the face
+                p_SP = problem.pusher_in_slider_frame(start, problem.pusher_start) / rho
+                edge = mode.v1 - mode.v0
+                a = float(np.clip((p_SP - mode.radius * mode.normal - mode.v0) @ edge / (edge @ edge), *mode.contact_range))
+                mode = replace(mode, contact_range=(a, a))
+            self.modes[seg.mode] = mode
+            self.knots.append(count)
+
+    def _guess(self, mode: FaceContactMode, seg: Segment) -> dict[str, np.ndarray]:
+        """The plan's contact resampled at the mode's knots (SE(2) geodesic between knots)."""
+        doc, rho = self.document, self.problem.rho
+        t = np.array([k["t"] for k in doc["knots"]])
+        q = np.array([k["slider"] for k in doc["knots"]], dtype=float)
+        p = np.array([k["pusher"] for k in doc["knots"]], dtype=float)
+        contact = contact_intervals(np.array([k["force"] for k in doc["knots"]], dtype=float))
+        t0, t1 = t[seg.knots[0]], t[seg.knots[-1]]
+        if self.progress is not None and seg is self.segments[self.contacts[0]]:
+            t0 += self.progress * (t1 - t0)
+        poses = np.array([interpolate_knots(t, q, p, contact, s)[0] for s in np.linspace(t0, t1 - 1e-9, mode.num_knots)])
+        c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
+        position = poses[:, :2] / rho
+        lam = np.zeros((mode.num_knots - 1, 2))
+        for k in range(mode.num_knots - 1):
+            rot = rotation(poses[k, 2])
+            if mode.integration == "trapezoidal":
+                rot = 0.5 * (rot + rotation(poses[k + 1, 2]))
+            f_S = np.linalg.solve(rot, position[k + 1] - position[k])
+            lam[k] = [-f_S @ mode.normal, f_S @ mode.tangent]
+        p_SP = rotation(q[seg.knots[0], 2]).T @ (p[seg.knots[0]] - q[seg.knots[0], :2]) / rho
+        edge = mode.v1 - mode.v0
+        a = float(np.clip((p_SP - mode.radius * mode.normal - mode.v0) @ edge / (edge @ edge), *mode.contact_range))
+        a = float(np.clip(a, *mode.contact_range))
+        return {"p": position, "c": c, "s": s, "lam": lam, "a": np.array([a])}
+
+    def solve(self, soft_goal: bool = False) -> tuple[dict | None, str, float]:
+        """{mode: {p, c, s, lam, a}} of the solution (None on failure), SNOPT's status, the cost.
+
+        ``soft_goal``: the last contact's final pose is free and its squared distance to the
+        goal, (‖Δp‖² + ‖Δ(c, s)‖²) · ``goal_weight`` in non-dimensional units, joins the cost."""
+        from pydrake.solvers import MathematicalProgram, SnoptSolver, SolverOptions
+        from pydrake.symbolic import Variable
+
+        prog = MathematicalProgram()
+        handles, previous = {}, None
+        for n, j in enumerate(self.contacts):
+            seg = self.segments[j]
+            mode = self.modes[seg.mode]
+            last = soft_goal and n == len(self.contacts) - 1
+            if last:
+                mode = replace(mode, last_pose=None)
+            v = mode.add_to(prog)
+            if last:
+                goal = self.modes[seg.mode].last_pose
+                ends = np.array([v.p[-1, 0], v.p[-1, 1], v.c[-1], v.s[-1]])
+                prog.AddQuadraticErrorCost(self.config.goal_weight * np.eye(4), np.asarray(goal, dtype=float), ends)
+            handles[seg.mode] = v
+            guess = self._guess(mode, seg)
+            for name in ("p", "c", "s", "lam"):
+                for var, value in zip(np.ravel(getattr(v, name)), np.ravel(guess[name])):
+                    if isinstance(var, Variable):
+                        prog.SetInitialGuess(var, float(value))
+            prog.SetInitialGuess(v.a, float(guess["a"][0]))
+            if previous is not None:
+                pairs = [(previous.p[-1, 0], v.p[0, 0]), (previous.p[-1, 1], v.p[0, 1]), (previous.c[-1], v.c[0]), (previous.s[-1], v.s[0])]
+                for x, y in pairs:
+                    prog.AddLinearEqualityConstraint(x - y == 0)
+            previous = v
+        options = SolverOptions()
+        options.SetOption(SnoptSolver.id(), "Major feasibility tolerance", 1e-9)
+        options.SetOption(SnoptSolver.id(), "Major optimality tolerance", 1e-6)
+        options.SetOption(SnoptSolver.id(), "Major iterations limit", self.config.major_iterations)
+        result = SnoptSolver().Solve(prog, None, options)
+        status = str(result.get_solution_result()).split(".")[-1]
+        if not result.is_success():
+            return None, status, math.inf
+        values = {}
+        for name, v in handles.items():
+            values[name] = {
+                key: np.array([float(result.GetSolution(x)) if isinstance(x, Variable) else float(x) for x in np.ravel(getattr(v, key))]).reshape(np.shape(getattr(v, key)))
+                for key in ("p", "c", "s", "lam")
+            }
+            values[name]["a"] = np.array([float(result.GetSolution(v.a))])
+        return values, status, float(result.get_optimal_cost())
+
+
+def _route_around(parts, a: np.ndarray, b: np.ndarray, gap: float) -> np.ndarray:
+    """A pusher path from ``a`` to ``b`` (slider frame) that keeps ``gap`` from the slider's
+    convex hull except at its ends: straight if that is clear, else out to the hull grown by
+    ``gap``, along it the shorter way round, and in to ``b``."""
+    from shapely.geometry import LineString, MultiPoint, Point
+
+    hull = MultiPoint([tuple(v) for part in parts for v in np.asarray(part, dtype=float)]).convex_hull
+    grown = hull.buffer(gap, quad_segs=4)
+    if not LineString([tuple(a), tuple(b)]).intersects(hull.buffer(gap - 1e-6)):
+        return np.array([a, b], dtype=float)
+    ring = grown.exterior
+    total = ring.length
+    s_a, s_b = ring.project(Point(*a)), ring.project(Point(*b))
+    forward = (s_b - s_a) % total
+    step = 0.01
+    if forward <= total - forward:
+        arc = s_a + np.linspace(0.0, forward, max(2, int(math.ceil(forward / step)) + 1))
+    else:
+        arc = s_a - np.linspace(0.0, total - forward, max(2, int(math.ceil((total - forward) / step)) + 1))
+    points = [np.array(ring.interpolate(float(x % total)).coords[0]) for x in arc]
+    return np.array([a, *points, b], dtype=float)
+
+
+def _clear_path(parts, path: np.ndarray, gap: float, samples: int = 10) -> bool:
+    """Whether the polyline ``path`` keeps at least ``gap`` from the slider between its ends."""
+    from shapely.geometry import Point, Polygon
+    from shapely.ops import unary_union
+
+    shape = unary_union([Polygon(np.asarray(part, dtype=float)) for part in parts])
+    for k in range(len(path) - 1):
+        for s in np.linspace(0.0, 1.0, samples):
+            if (k == 0 and s == 0.0) or (k == len(path) - 2 and s == 1.0):
+                continue
+            if shape.distance(Point(*((1 - s) * path[k] + s * path[k + 1]))) < gap - 1e-9:
+                return False
+    return True
+
+
+def _free_path(chain: _Chain, values: dict, run: list[Segment], before: str | None, after: str | None) -> dict:
+    """Values of one free mode replacing the consecutive free segments ``run`` between the
+    contacts ``before`` and ``after`` (mode names; None: the start or the goal): the slider
+    at rest where ``before`` ends; the plan's pusher path in the slider frame with its ends
+    moved to the new contact points (the shift fading linearly along the path) if it stays
+    clear of the slider, else a path around the slider's hull."""
+    problem, doc, rho = chain.problem, chain.document, chain.problem.rho
+    if before is None:
+        pose = problem.start
+        first = problem.pusher_in_slider_frame(pose, problem.pusher_start)
+    else:
+        v = values[before]
+        pose = np.array([v["p"][-1, 0] * rho, v["p"][-1, 1] * rho, math.atan2(v["s"][-1], v["c"][-1])])
+        first = chain.modes[before].pusher_position(float(v["a"][0])) * rho
+    if after is None:
+        last = problem.pusher_in_slider_frame(problem.goal, problem.pusher_goal)
+    else:
+        last = chain.modes[after].pusher_position(float(values[after]["a"][0])) * rho
+    knots = [k for seg in run for k in seg.knots]
+    old = np.array([rotation(doc["knots"][k]["slider"][2]).T @ (np.asarray(doc["knots"][k]["pusher"]) - doc["knots"][k]["slider"][:2]) for k in knots])
+    length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(old, axis=0), axis=1))])
+    s = length / length[-1] if length[-1] > 1e-12 else np.linspace(0.0, 1.0, len(old))
+    path = old + (1 - s)[:, None] * (first - old[0]) + s[:, None] * (last - old[-1])
+    radius, parts = float(doc["pusher_radius"]), doc["slider"]["parts"]
+    if not _clear_path(parts, path, radius + chain.config.pusher_clearance_m):
+        path = _route_around(parts, first, last, radius + chain.config.route_clearance_m)
+    return {"p": pose[:2] / rho, "c": np.array([math.cos(pose[2])]), "s": np.array([math.sin(pose[2])]), "q": path / rho}
+
+
+def resolve_sequence(
+    document: dict,
+    config: SequenceConfig | None = None,
+    start_pose=None,
+    pusher=None,
+    first_contact: int = 0,
+    progress: float | None = None,
+) -> SequenceSolution:
+    """Solve the contacts ``first_contact``, ``first_contact + 1``, … of plan ``document`` again,
+    from slider pose ``start_pose`` (default the plan's start) and pusher centre ``pusher``
+    (default the plan's pusher start; moved clear of the slider if it touches it), on the plan's
+    faces, to its goal. The free motion before contact ``first_contact`` is the plan's one,
+    from ``pusher``. With ``progress`` (a fraction in [0, 1)), the state is instead inside
+    contact ``first_contact``, that much of it done: the new plan starts with the rest of that
+    contact, the contact point fixed where the pusher is. Never raises for an unsolvable state
+    (see :class:`SequenceStatus`).
+
+    Raises:
+        InputError: ``document`` is not a pushing plan.
+    """
+    config = config or SequenceConfig()
+    started = time.perf_counter()
+    try:
+        segs = segments(document)
+        start_pose = np.asarray(document["start"] if start_pose is None else start_pose, dtype=float)
+        pusher = np.asarray(document["pusher_start"] if pusher is None else pusher, dtype=float)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"malformed pushing plan: {exc!r}") from None
+    contact_segments = [j for j, s in enumerate(segs) if s.face is not None]
+    if first_contact >= len(contact_segments):
+        return SequenceSolution(SequenceStatus.NO_CONTACT, None, 0.0, "no contact left")
+    begin = contact_segments[first_contact - 1] + 1 if first_contact > 0 else 0
+    if progress is not None:
+        begin = contact_segments[first_contact]
+    keep = segs[begin:]
+    try:
+        radius = float(document["pusher_radius"])
+        p_SP = rotation(start_pose[2]).T @ (pusher - start_pose[:2])
+        pusher = start_pose[:2] + rotation(start_pose[2]) @ _clear(document["slider"]["parts"], p_SP, radius + config.pusher_clearance_m)
+        problem = _problem(document, config, start_pose, pusher)
+        chain = _Chain(problem, document, keep, config, progress)
+    except (InputError, ContactPlanError) as exc:
+        return SequenceSolution(SequenceStatus.INVALID_START, None, time.perf_counter() - started, str(exc))
+    values, status, cost = chain.solve()
+    goal_error = 0.0
+    if values is None and config.goal_weight > 0:
+        values, status, cost = chain.solve(soft_goal=True)
+        if values is not None:
+            last = values[chain.segments[chain.contacts[-1]].mode]
+            reached = np.array([last["p"][-1, 0] * problem.rho, last["p"][-1, 1] * problem.rho, math.atan2(last["s"][-1], last["c"][-1])])
+            goal_error = float(np.linalg.norm(reached[:2] - problem.goal[:2]))
+            problem = replace(problem, goal=reached)
+            chain.problem = problem
+    elapsed = time.perf_counter() - started
+    if values is None:
+        log.info("fixed-sequence solve from contact %d failed: %s (%.2f s)", first_contact, status, elapsed)
+        return SequenceSolution(SequenceStatus.FAILED, None, elapsed, status, tuple(chain.knots))
+    names: list[str] = []
+    modes: dict = dict(chain.modes)
+    j = 0
+    while j < len(keep):
+        if keep[j].face is not None:
+            names.append(keep[j].mode)
+            j += 1
+            continue
+        end = j
+        while end < len(keep) and keep[end].face is None:
+            end += 1
+        before = keep[j - 1].mode if j > 0 else None
+        after = keep[end].mode if end < len(keep) else None
+        values[keep[j].mode] = _free_path(chain, values, keep[j:end], before, after)
+        modes[keep[j].mode] = None
+        names.append(keep[j].mode)
+        j = end
+    knots = physical_knots(problem, modes, values, ("source", *names, "target"))
+    header = problem_header(problem)
+    header["friction"] = dict(document["friction"])
+    header["goal"] = list(map(float, document["goal"]))
+    new = {
+        **header,
+        "lower_bound": None,
+        "cost": cost,
+        "gap": None,
+        "modes": names,
+        "knots": [k.to_json() for k in knots],
+        "stats": {
+            "sequence": {
+                "source_modes": list(document.get("modes", [])),
+                "first_contact": first_contact,
+                "contacts": [seg.mode for seg in keep if seg.face is not None],
+                "knots_per_contact": chain.knots,
+                "friction_margin": config.friction_margin,
+                "solve_time_s": elapsed,
+                "solver_status": status,
+                "goal_reached": goal_error == 0.0,
+                "goal_error_m": goal_error,
+            }
+        },
+    }
+    return SequenceSolution(SequenceStatus.SOLVED, new, elapsed, status, tuple(chain.knots))
