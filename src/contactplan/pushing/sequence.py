@@ -54,13 +54,20 @@ class SequenceConfig:
         min_knots, max_knots: bounds on the knots per contact.
         max_step_rotation_rad: largest rotation per step the solution may make (rad).
         friction_margin: the contact forces stay in the cone |f_t| ≤ margin · μ f_n (0 < margin ≤ 1).
-        integration: ``"trapezoidal"`` (default) or ``"euler"``.
         pusher_clearance_m: a free pusher path moved to the new contact points must keep
             at least this gap to the slider (m), else it is replaced by a path around it.
         route_clearance_m: the gap such a path around the slider keeps (m).
         workspace_m: side of the square the slider centre stays in (m); a little larger than
             the planner's 0.6 m so that a measured pose just past its edge can still be solved.
         major_iterations: SNOPT's major iteration limit.
+        contact_point_weight: when solving from inside a contact, None keeps the contact point
+            where the pusher is; a weight w lets it move along the face at the cost w · Δa²
+            (Δa in fractions of the face), the pusher sliding there first.
+        model: the slider's force–motion model (:mod:`contactplan.pushing.force_motion`):
+            ``"quartic"`` (default), the convex quartic fitted to the slider's exact limit
+            surface under uniform pressure, or ``"ellipsoid"``, the planner's.
+        force_weight: weight of f_t² (the tangential force over the normal one) in the cost,
+            which keeps the forces away from the edges of the friction cone.
         goal_weight: when no solution reaches the goal exactly (a measured state can leave the
             last contact unable to), the final pose's squared distance to it, times this
             weight, is minimized instead (0: fail); the plan then ends where that solution does
@@ -72,11 +79,13 @@ class SequenceConfig:
     max_knots: int = 24
     max_step_rotation_rad: float = 0.3
     friction_margin: float = 0.7
-    integration: str = "trapezoidal"
     pusher_clearance_m: float = 0.002
     route_clearance_m: float = 0.01
     workspace_m: float = 0.8
     major_iterations: int = 400
+    contact_point_weight: float | None = None
+    model: str = "quartic"
+    force_weight: float = 0.1
     goal_weight: float = 1e4
 
     def __post_init__(self) -> None:
@@ -84,8 +93,8 @@ class SequenceConfig:
             raise InputError(f"SequenceConfig.friction_margin must lie in (0, 1]; got {self.friction_margin!r}.")
         if not (2 <= self.min_knots <= self.max_knots):
             raise InputError(f"SequenceConfig needs 2 ≤ min_knots ≤ max_knots; got {self.min_knots}, {self.max_knots}.")
-        if self.integration not in ("euler", "trapezoidal"):
-            raise InputError(f"SequenceConfig.integration must be 'euler' or 'trapezoidal'; got {self.integration!r}.")
+        if self.model not in ("quartic", "ellipsoid"):
+            raise InputError(f"SequenceConfig.model must be 'quartic' or 'ellipsoid'; got {self.model!r}.")
         for name in ("step_rotation_rad", "max_step_rotation_rad", "workspace_m"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0):
@@ -131,6 +140,15 @@ class Segment:
     knots: tuple[int, ...]
 
 
+def model_of(name: str, document: dict, rho: float):
+    """The force–motion model ``name`` of the plan's slider, in the units of ``rho``."""
+    from contactplan.pushing.force_motion import EllipsoidalSurface, quartic_surface
+
+    if name == "ellipsoid":
+        return EllipsoidalSurface()
+    return quartic_surface([np.asarray(part, dtype=float) for part in document["slider"]["parts"]], rho)
+
+
 def segments(document: dict) -> list[Segment]:
     """The plan's modes in order, as runs of knots with the same ``mode`` name."""
     result: list[Segment] = []
@@ -160,7 +178,7 @@ def _problem(document: dict, config: SequenceConfig, pose, pusher) -> PushingPro
     )
     settings = PushingConfig(
         physics=physics,
-        integration=config.integration,
+        integration="trapezoidal",
         workspace_m=config.workspace_m,
         max_step_rotation_rad=config.max_step_rotation_rad,
     )
@@ -191,6 +209,8 @@ class _Chain:
     def __init__(self, problem: PushingProblem, document: dict, segs: list[Segment], config: SequenceConfig, progress: float | None = None) -> None:
         self.problem, self.document, self.segments, self.config = problem, document, segs, config
         self.progress = progress
+        self.current_a: float | None = None
+        self.model = model_of(config.model, document, problem.rho)
         self.contacts = [j for j, s in enumerate(segs) if s.face is not None]
         by_face = {m.face: m for m in face_modes(problem)}
         rho = problem.rho
@@ -208,16 +228,19 @@ class _Chain:
             first = (start[0] / rho, start[1] / rho, math.cos(start[2]), math.sin(start[2])) if n == 0 else None
             last = (goal[0] / rho, goal[1] / rho, math.cos(goal[2]), math.sin(goal[2])) if n == len(self.contacts) - 1 else None
             mode = replace(by_face[seg.face], name=seg.mode, num_knots=count, first_pose=first, last_pose=last)
-            if n == 0 and progress is not None:  # the pusher sticks where it is on the face
+            if n == 0 and progress is not None:  # the pusher is on the face
                 p_SP = problem.pusher_in_slider_frame(start, problem.pusher_start) / rho
                 edge = mode.v1 - mode.v0
                 a = float(np.clip((p_SP - mode.radius * mode.normal - mode.v0) @ edge / (edge @ edge), *mode.contact_range))
-                mode = replace(mode, contact_range=(a, a))
+                self.current_a = a
+                if config.contact_point_weight is None:
+                    mode = replace(mode, contact_range=(a, a))
             self.modes[seg.mode] = mode
             self.knots.append(count)
 
     def _guess(self, mode: FaceContactMode, seg: Segment) -> dict[str, np.ndarray]:
-        """The plan's contact resampled at the mode's knots (SE(2) geodesic between knots)."""
+        """The plan's contact resampled at the mode's knots (SE(2) geodesic between knots):
+        θ, p, and per step the twist V, the tangential force f_t (f_n = 1) and the scale s."""
         doc, rho = self.document, self.problem.rho
         t = np.array([k["t"] for k in doc["knots"]])
         q = np.array([k["slider"] for k in doc["knots"]], dtype=float)
@@ -227,20 +250,66 @@ class _Chain:
         if self.progress is not None and seg is self.segments[self.contacts[0]]:
             t0 += self.progress * (t1 - t0)
         poses = np.array([interpolate_knots(t, q, p, contact, s)[0] for s in np.linspace(t0, t1 - 1e-9, mode.num_knots)])
-        c, s = np.cos(poses[:, 2]), np.sin(poses[:, 2])
         position = poses[:, :2] / rho
-        lam = np.zeros((mode.num_knots - 1, 2))
-        for k in range(mode.num_knots - 1):
-            rot = rotation(poses[k, 2])
-            if mode.integration == "trapezoidal":
-                rot = 0.5 * (rot + rotation(poses[k + 1, 2]))
-            f_S = np.linalg.solve(rot, position[k + 1] - position[k])
-            lam[k] = [-f_S @ mode.normal, f_S @ mode.tangent]
         p_SP = rotation(q[seg.knots[0], 2]).T @ (p[seg.knots[0]] - q[seg.knots[0], :2]) / rho
         edge = mode.v1 - mode.v0
         a = float(np.clip((p_SP - mode.radius * mode.normal - mode.v0) @ edge / (edge @ edge), *mode.contact_range))
-        a = float(np.clip(a, *mode.contact_range))
-        return {"p": position, "c": c, "s": s, "lam": lam, "a": np.array([a])}
+        mu = mode.mu
+        tangential, scale = np.zeros(mode.num_knots - 1), np.zeros(mode.num_knots - 1)
+        for k in range(mode.num_knots - 1):
+            mean = 0.5 * (rotation(poses[k, 2]) + rotation(poses[k + 1, 2]))
+            v = np.linalg.solve(mean, position[k + 1] - position[k])
+            twist = np.array([v[0], v[1], math.sin(poses[k + 1, 2] - poses[k, 2])])
+            normal = max(1e-9, float(-v @ mode.normal))
+            tangential[k] = float(np.clip((v @ mode.tangent) / normal, -mu, mu))
+            gradient = np.asarray(self.model.gradient(self._wrench(mode, a, tangential[k])), dtype=float)
+            scale[k] = float(np.linalg.norm(twist) / max(np.linalg.norm(gradient), 1e-12))
+        return {"theta": poses[:, 2], "p": position, "ft": tangential, "scale": scale, "a": a}
+
+    @staticmethod
+    def _wrench(mode: FaceContactMode, a, tangential):
+        """w = (f_S, r(a) × f_S) of the pusher force f_S = −n + f_t t (unit normal component)."""
+        r = mode.contact_point(a)
+        f = -mode.normal + tangential * mode.tangent
+        return [f[0], f[1], r[0] * f[1] - r[1] * f[0]]
+
+    def _contact(self, prog, n: int, mode: FaceContactMode, soft: bool):
+        """Variables and constraints of contact n (see module docstring); returns (θ, p, f_t, s, a)."""
+        from pydrake.symbolic import cos, sin
+
+        K, rho = mode.num_knots, self.problem.rho
+        theta = np.empty(K, dtype=object)
+        p = np.empty((K, 2), dtype=object)
+        fixed = {0: mode.first_pose, K - 1: None if soft else mode.last_pose}
+        for k in range(K):
+            pose = fixed.get(k)
+            if pose is None:
+                theta[k] = prog.NewContinuousVariables(1, f"{mode.name}_th{k}")[0]
+                p[k] = prog.NewContinuousVariables(2, f"{mode.name}_p{k}")
+                prog.AddBoundingBoxConstraint(-mode.half_workspace, mode.half_workspace, p[k])
+            else:
+                p[k] = pose[:2]
+                theta[k] = math.atan2(pose[3], pose[2])
+        ft = prog.NewContinuousVariables(K - 1, f"{mode.name}_ft")
+        scale = prog.NewContinuousVariables(K - 1, f"{mode.name}_s")
+        a = prog.NewContinuousVariables(1, f"{mode.name}_a")[0]
+        prog.AddBoundingBoxConstraint(mode.contact_range[0], mode.contact_range[1], a)
+        prog.AddBoundingBoxConstraint(-mode.mu, mode.mu, ft)
+        prog.AddBoundingBoxConstraint(0.0, mode.max_force, scale)
+        for k in range(K - 1):
+            twist = scale[k] * self.model.gradient(self._wrench(mode, a, ft[k]))
+            c0, s0, c1, s1 = cos(theta[k]), sin(theta[k]), cos(theta[k + 1]), sin(theta[k + 1])
+            step = (0.5 * (c0 + c1) * twist[0] - 0.5 * (s0 + s1) * twist[1], 0.5 * (s0 + s1) * twist[0] + 0.5 * (c0 + c1) * twist[1])
+            for d in range(2):
+                prog.AddConstraint(p[k + 1, d] - p[k, d] - step[d] == 0)
+            prog.AddConstraint(s1 * c0 - c1 * s0 - twist[2] == 0)
+            prog.AddConstraint(theta[k + 1] - theta[k], -mode.max_rotation, mode.max_rotation)
+            prog.AddCost(twist[0] ** 2 + twist[1] ** 2 + twist[2] ** 2 + self.config.force_weight * ft[k] ** 2)
+        if soft:
+            goal = np.asarray(mode.last_pose, dtype=float)
+            w = self.config.goal_weight
+            prog.AddCost(w * ((p[-1, 0] - goal[0]) ** 2 + (p[-1, 1] - goal[1]) ** 2 + 2.0 - 2.0 * (cos(theta[-1]) * goal[2] + sin(theta[-1]) * goal[3])))
+        return theta, p, ft, scale, a
 
     def solve(self, soft_goal: bool = False) -> tuple[dict | None, str, float]:
         """{mode: {p, c, s, lam, a}} of the solution (None on failure), SNOPT's status, the cost.
@@ -255,26 +324,21 @@ class _Chain:
         for n, j in enumerate(self.contacts):
             seg = self.segments[j]
             mode = self.modes[seg.mode]
-            last = soft_goal and n == len(self.contacts) - 1
-            if last:
-                mode = replace(mode, last_pose=None)
-            v = mode.add_to(prog)
-            if last:
-                goal = self.modes[seg.mode].last_pose
-                ends = np.array([v.p[-1, 0], v.p[-1, 1], v.c[-1], v.s[-1]])
-                prog.AddQuadraticErrorCost(self.config.goal_weight * np.eye(4), np.asarray(goal, dtype=float), ends)
-            handles[seg.mode] = v
+            theta, p, ft, scale, a = self._contact(prog, n, mode, soft_goal and n == len(self.contacts) - 1)
+            handles[seg.mode] = (theta, p, ft, scale, a)
             guess = self._guess(mode, seg)
-            for name in ("p", "c", "s", "lam"):
-                for var, value in zip(np.ravel(getattr(v, name)), np.ravel(guess[name])):
-                    if isinstance(var, Variable):
-                        prog.SetInitialGuess(var, float(value))
-            prog.SetInitialGuess(v.a, float(guess["a"][0]))
+            for var, value in zip(np.concatenate([theta, p.ravel()]), np.concatenate([guess["theta"], guess["p"].ravel()])):
+                if isinstance(var, Variable):
+                    prog.SetInitialGuess(var, float(value))
+            prog.SetInitialGuess(ft, guess["ft"])
+            prog.SetInitialGuess(scale, guess["scale"])
+            prog.SetInitialGuess(a, guess["a"])
+            if n == 0 and self.current_a is not None and self.config.contact_point_weight is not None:
+                prog.AddQuadraticErrorCost(np.array([[self.config.contact_point_weight]]), np.array([self.current_a]), np.array([a]))
             if previous is not None:
-                pairs = [(previous.p[-1, 0], v.p[0, 0]), (previous.p[-1, 1], v.p[0, 1]), (previous.c[-1], v.c[0]), (previous.s[-1], v.s[0])]
-                for x, y in pairs:
+                for x, y in [(previous[1][-1, 0], p[0, 0]), (previous[1][-1, 1], p[0, 1]), (previous[0][-1], theta[0])]:
                     prog.AddLinearEqualityConstraint(x - y == 0)
-            previous = v
+            previous = (theta, p)
         options = SolverOptions()
         options.SetOption(SnoptSolver.id(), "Major feasibility tolerance", 1e-9)
         options.SetOption(SnoptSolver.id(), "Major optimality tolerance", 1e-6)
@@ -283,13 +347,21 @@ class _Chain:
         status = str(result.get_solution_result()).split(".")[-1]
         if not result.is_success():
             return None, status, math.inf
+
+        def value(x):
+            return float(result.GetSolution(x)) if isinstance(x, Variable) else float(x)
+
         values = {}
-        for name, v in handles.items():
+        for name, (theta, p, ft, scale, a) in handles.items():
+            th = np.array([value(x) for x in theta])
+            sc, tf = result.GetSolution(scale), result.GetSolution(ft)
             values[name] = {
-                key: np.array([float(result.GetSolution(x)) if isinstance(x, Variable) else float(x) for x in np.ravel(getattr(v, key))]).reshape(np.shape(getattr(v, key)))
-                for key in ("p", "c", "s", "lam")
+                "p": np.array([[value(x) for x in row] for row in p]),
+                "c": np.cos(th),
+                "s": np.sin(th),
+                "lam": np.column_stack([sc, sc * tf]),
+                "a": np.array([value(a)]),
             }
-            values[name]["a"] = np.array([float(result.GetSolution(v.a))])
         return values, status, float(result.get_optimal_cost())
 
 

@@ -36,7 +36,7 @@ from contactplan.pushing.problem import rotation
 from contactplan.pushing.reference import wrap_angle
 from contactplan.sim.mpc import FaceMPC, MPCConfig
 from contactplan.sim.open_loop import PlanMotion, place, prepare, run_recorded, unreachable
-from contactplan.sim.pusher_slider import FaceModel
+from contactplan.sim.pusher_slider import FaceModel, SurfaceFaceModel
 from contactplan.sim.record import Recorder, Simulation
 from contactplan.sim.scene import SimConfig, build_scene, make_robot
 
@@ -67,13 +67,19 @@ def phases(motion: PlanMotion) -> list[Phase]:
     return result
 
 
-def face_model(document: dict, face: int, mu: float | None = None) -> FaceModel:
+def face_model(document: dict, face: int, mu: float | None = None, model: str = "ellipsoid") -> FaceModel:
     """The pusher–slider model of outline face ``face`` of the plan's slider (friction
-    coefficient ``mu``, default the plan's)."""
+    coefficient ``mu``, default the plan's) under force–motion model ``model``."""
     vertices = np.asarray(document["slider"]["vertices"], dtype=float)
     ls = document["limit_surface"]
     mu = float(document["friction"]["pusher"]) if mu is None else float(mu)
-    return FaceModel(vertices[face], vertices[(face + 1) % len(vertices)], float(ls["f_max"]), float(ls["tau_max"]), mu)
+    args = (vertices[face], vertices[(face + 1) % len(vertices)], float(ls["f_max"]), float(ls["tau_max"]), mu)
+    if model == "ellipsoid":
+        return FaceModel(*args)
+    from contactplan.pushing.sequence import model_of
+
+    rho = float(ls["tau_max"]) / float(ls["f_max"])
+    return SurfaceFaceModel(*args, model_of(model, document, rho), rho)
 
 
 def keep_clear(outline, point_S: np.ndarray, distance_m: float) -> np.ndarray:
@@ -144,7 +150,7 @@ class PlanFollower:
         if t_plan < 0 or phase.face is None or t_plan >= self.phases[-1].t_end_s:
             return self._free(index, max(t_plan, 0.0), pose, pusher, dt)
         if self.active is None or self.active[0] != index or not isinstance(self.active[1], FaceMPC):
-            face = face_model(self.document, phase.face, self.mu)
+            face = face_model(self.document, phase.face, self.mu, self.mpc_config.model)
             plan_pose, plan_pusher = self.motion.state_at(phase.t_start_s + 1e-9)
             a_plan = face.position_of(_body(plan_pose, plan_pusher))
             self.active = (index, FaceMPC(face, self._reference(face, a_plan), phase.t_start_s, phase.t_end_s, self.mpc_config))
@@ -293,8 +299,10 @@ def simulate_closed_loop(
     solved again from the measured slider pose and pusher position
     (``mpc.resolve_contacts``, :func:`contactplan.pushing.sequence.resolve_sequence`): the
     next contact absorbs what the last one missed. The new plan replaces the old one once the
-    solve's wall time has passed in simulated time (the pusher meanwhile goes on along the old
-    plan's free path), as on a robot whose controller solves while it moves.
+    fixed budget ``mpc.solve_latency_s`` has passed in simulated time (the robot meanwhile goes
+    on with the old plan), as on a robot whose controller solves while it moves, and it is then
+    followed from that far into it; the solves' measured wall times are in the metrics
+    (``resolve_times_s``), to compare with that budget.
 
     With ``replan`` (e.g. :func:`contactplan.sim.replan.replanner`), a plan that ends
     with the slider more than ``mpc.replan_position_m`` or ``mpc.replan_angle_rad`` from
@@ -336,7 +344,7 @@ def simulate_closed_loop(
             f = execution.follower
             duration = execution.origin_s + execution.motion.t[-1] + f.delay_s + config.settle_s
             if pending is not None and t >= pending[1] - 1e-9:
-                swap(_Execution(pending[0], t, mpc, mu))
+                swap(_Execution(pending[0], pending[2], mpc, mu))
                 pending = None
                 continue
             if t >= duration - 1e-9:
@@ -362,7 +370,7 @@ def simulate_closed_loop(
                 solution = _resolve(execution, recorder.pose(), recorder.pusher_position(), config, done, progress)
                 stats["resolve_times"].append(solution.solve_time_s)
                 if solution.document is not None:
-                    pending = (solution.document, t + (solution.solve_time_s if mpc.solve_latency else 0.0))
+                    pending = (solution.document, t + mpc.solve_latency_s, t)
                 else:
                     stats["resolve_failures"] += 1
             desired = f.desired_state(t - execution.origin_s, recorder.pose(), recorder.pusher_position(), period)

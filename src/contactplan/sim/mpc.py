@@ -66,14 +66,18 @@ class MPCConfig:
         replan_position_m, replan_angle_rad: final error against the goal above which the
             closed loop, given a replanner, plans again from the measured state ...
         max_replans: ... at most this many times.
+        model: the pusher–slider model the MPC predicts with: ``"quartic"`` (the convex quartic
+            fitted to the slider's exact limit surface, :mod:`contactplan.pushing.force_motion`)
+            or ``"ellipsoid"`` (the planner's).
         resolve_contacts: after each contact that another follows, solve the rest of the
             plan's mode sequence again from the measured state (:mod:`contactplan.pushing.sequence`).
         resolve_in_contact: also solve it again during a contact, every ``resolve_period_s``
             of it (the contact point fixed where the pusher is): the rest of the contact
             steers from the measured pose to the goal of the contact sequence.
         resolve_period_s: see ``resolve_in_contact``.
-        solve_latency: the solved plan takes over only once the solve's wall time has passed
-            in simulated time (as on a robot); False: at once.
+        solve_latency_s: a solved plan takes over this long after the state it starts from was
+            measured (the time a robot's controller has for the solve; fixed, so that runs are
+            reproducible).
     """
 
     control_period_s: float = 0.05
@@ -98,10 +102,11 @@ class MPCConfig:
     max_extension_s: float = 2.0
     contact_gap_m: float = 0.003
     approach_speed_mps: float = 0.05
+    model: str = "quartic"
     resolve_contacts: bool = True
     resolve_in_contact: bool = True
     resolve_period_s: float = 0.25
-    solve_latency: bool = True
+    solve_latency_s: float = 0.2
 
 
 class FaceMPC:
@@ -125,12 +130,15 @@ class FaceMPC:
         return self.face.nominal_input(float(x[3]), twist)
 
     def _linearization(self, x: np.ndarray, u: np.ndarray, mode: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        g = self.face.dynamics(x, mode)
+        """(f, A, B) of ẋ = G(x) u about (x, u): θ only turns the twist (A's θ column in closed
+        form), a changes it (central difference)."""
+        g = self.face.dynamics(x, mode, u)
         a = np.zeros((4, 4))
-        for i in (2, 3):
-            e = np.zeros(4)
-            e[i] = 1e-6
-            a[:, i] = (self.face.dynamics(x + e, mode) @ u - self.face.dynamics(x - e, mode) @ u) / 2e-6
+        turn = np.array([[0.0, -1.0], [1.0, 0.0]])
+        a[:2, 2] = turn @ (g[:2] @ u)
+        e = np.zeros(4)
+        e[3] = 1e-6
+        a[:, 3] = (self.face.dynamics(x + e, mode, u) @ u - self.face.dynamics(x - e, mode, u) @ u) / 2e-6
         return g @ u, a, g
 
     def control(self, t_s: float, x: np.ndarray) -> tuple[np.ndarray, str]:
@@ -151,16 +159,17 @@ class FaceMPC:
         margin = min(c.contact_margin_m, 0.25 * self.face.length_m)
         span = (min(margin, float(x[3])), max(self.face.length_m - margin, float(x[3])))
         best = None
+        memo: dict = {}
         for family in ("stick", "slide+", "slide-"):
             modes = [family if (family == "stick" or k < c.slide_steps) else "stick" for k in range(steps)]
-            solution = self._solve(delta0, x_ref, u_ref, modes, h, span)
+            solution = self._solve(delta0, x_ref, u_ref, modes, h, span, memo)
             if solution is not None and (best is None or solution[1] < best[1]):
                 best = (solution[0], solution[1], family)
         if best is None:  # no family is feasible: stop pushing rather than guess
             return np.zeros(2), "none"
         return best[0], best[2]
 
-    def _solve(self, delta0, x_ref, u_ref, modes, h, span):
+    def _solve(self, delta0, x_ref, u_ref, modes, h, span, memo=None):
         """Condensed QP in μ = (μ_0, …, μ_{N−1}); returns (u_0, cost) or None if infeasible."""
         from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 
@@ -169,7 +178,12 @@ class FaceMPC:
         phi, gamma, psi = np.eye(4), np.zeros((4, 2 * n)), np.zeros(4)
         rows = []
         for k, mode in enumerate(modes):
-            f, a, b = self._linearization(x_ref[k], u_ref[k], mode)
+            key = (k, mode)
+            if memo is None or key not in memo:
+                lin = self._linearization(x_ref[k], u_ref[k], mode)
+                if memo is not None:
+                    memo[key] = lin
+            f, a, b = memo[key] if memo is not None else lin
             step = np.eye(4) + h * a
             drift = x_ref[k] + h * f - x_ref[k + 1]
             drift[2] = wrap_angle(drift[2])
@@ -193,7 +207,7 @@ class FaceMPC:
                 cone = self.face.motion_cone(a_ref, c.mu_margin)
                 a_rows.append(cone @ select)
                 lower += list(-cone @ u_bar)
-                upper += [np.inf] * 3
+                upper += [np.inf] * len(cone)
             else:
                 sign = 1.0 if mode == "slide+" else -1.0
                 _, rate = self.face.twist_map(a_ref, mode)

@@ -48,7 +48,16 @@ class SimConfig:
         time_step_s: period of the discrete MultibodyPlant (SAP contact solver).
         slider_height_m: extrusion height of the slider polygon.
         hydroelastic_modulus_pa: hydroelastic modulus of the compliant slider.
-        hunt_crossley_dissipation_s_per_m: Hunt–Crossley dissipation of the slider.
+        hunt_crossley_dissipation_s_per_m: Hunt–Crossley dissipation of the slider (and finger).
+        finger_modulus_pa: hydroelastic modulus of a compliant finger (the pushing paper's
+            code: 1e5); 0 (default): the finger meets the slider by point contact.
+        relaxation_time_s: SAP's dissipation time scale of every contact. With Drake's default
+            the finger–slider and slider–table contacts chattered: the finger's force jumped
+            between 0 and 4 times its mean every few milliseconds (30 % of the time at 0) and the
+            finger slid along faces with forces inside the friction cone; at 1 ms it stays
+            within ±10 % of its mean (benchmarks/RESULTS.md).
+        point_contact_stiffness_n_per_m: stiffness of the point contacts (finger, and the point
+            supports of non-rectangular sliders).
         pusher_mass_kg: mass of the finger robot's pusher (and, again, of its x carriage).
         pusher_stiffness_n_per_m: PD stiffness of each of the finger robot's joints.
         pusher_damping_ns_per_m: PD damping of each of the finger robot's joints.
@@ -75,6 +84,9 @@ class SimConfig:
     slider_height_m: float = 0.05
     hydroelastic_modulus_pa: float = 1e6
     hunt_crossley_dissipation_s_per_m: float = 10.0
+    finger_modulus_pa: float = 0.0
+    relaxation_time_s: float = 1e-3
+    point_contact_stiffness_n_per_m: float = 2000.0
     pusher_mass_kg: float = 0.5
     pusher_stiffness_n_per_m: float = 2000.0
     pusher_damping_ns_per_m: float = 100.0
@@ -107,7 +119,7 @@ class SimConfig:
                 continue
             if not (isinstance(value, (int, float)) and np.isfinite(value) and value >= 0):
                 raise InputError(f"SimConfig.{item.name} must be a non-negative finite number; got {value!r}.")
-            zero_ok = item.name in ("hold_s", "settle_s", "pusher_clearance_m", "hunt_crossley_dissipation_s_per_m")
+            zero_ok = item.name in ("hold_s", "settle_s", "pusher_clearance_m", "hunt_crossley_dissipation_s_per_m", "finger_modulus_pa")
             if value == 0 and not zero_ok:
                 raise InputError(f"SimConfig.{item.name} must be positive; got {value!r}.")
         if self.sample_period_s < self.time_step_s:
@@ -204,8 +216,9 @@ class Scene:
     visualizer: object = None
 
 
-def proximity(mu: float, kind: str | None, config: SimConfig):
-    """Proximity properties: friction ``mu``, and ``kind`` "compliant" / "rigid" hydroelastic or None (point contact)."""
+def proximity(mu: float, kind: str | None, config: SimConfig, modulus_pa: float | None = None):
+    """Proximity properties: friction ``mu``, and ``kind`` "compliant" / "rigid" hydroelastic or
+    None (point contact); a compliant geometry gets ``modulus_pa`` (default the slider's)."""
     from pydrake.geometry import (
         AddCompliantHydroelasticProperties,
         AddContactMaterial,
@@ -216,9 +229,14 @@ def proximity(mu: float, kind: str | None, config: SimConfig):
 
     props = ProximityProperties()
     AddContactMaterial(friction=CoulombFriction(mu, mu), properties=props)
+    props.AddProperty("material", "relaxation_time", float(config.relaxation_time_s))
+    if kind is None:
+        props.AddProperty("material", "point_contact_stiffness", float(config.point_contact_stiffness_n_per_m))
     if kind == "compliant":
         AddCompliantHydroelasticProperties(
-            resolution_hint=0.01, hydroelastic_modulus=config.hydroelastic_modulus_pa, properties=props
+            resolution_hint=0.01,
+            hydroelastic_modulus=config.hydroelastic_modulus_pa if modulus_pa is None else modulus_pa,
+            properties=props,
         )
         props.AddProperty("material", "hunt_crossley_dissipation", config.hunt_crossley_dissipation_s_per_m)
     elif kind == "rigid":
@@ -303,7 +321,8 @@ def build_scene(document: dict, config: SimConfig, trajectory=None, robot=None, 
     plant.RegisterVisualGeometry(plant.world_body(), RigidTransform([0.0, 0.0, -0.02]), Box(1.0, 1.0, 0.04), "table_visual", np.array([0.75, 0.7, 0.62, 1.0]))
     slider = _add_slider(plant, document, config, world["mass_kg"], friction["slider"])
     robot = robot or make_robot(config)
-    robot.add(plant, document, proximity(friction["pusher"], None, config))
+    finger = proximity(friction["pusher"], "compliant", config, config.finger_modulus_pa) if config.finger_modulus_pa else proximity(friction["pusher"], None, config)
+    robot.add(plant, document, finger)
     plant.Finalize()
     command = builder.AddSystem(PusherCommand(trajectory))
     ramp = None if trajectory is not None else builder.ExportInput(command.get_input_port(), "pusher_ramp")
