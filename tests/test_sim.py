@@ -1,8 +1,10 @@
-"""Drake replay of pushing plans: the simulated slider against the quasi-static model.
+"""Drake execution of pushing plans on the finger robot: the simulated slider against the model.
 
 Hand-built plans follow the plan format's model exactly (sticking contact, ellipsoidal
 limit surface with τ_max of a uniform pressure), so a dynamic simulation of the same
-push is an independent check of that model, and of the scene's friction and support.
+push, replayed as it is (``reference=None``), is an independent check of that model and of
+the scene's friction and support. The closed-loop tests run the default pipeline (dense
+re-solve of the sequence, hybrid MPC, re-solves from the measured state) on the fast robot.
 """
 
 from __future__ import annotations
@@ -27,6 +29,9 @@ from contactplan.sim.pusher_slider import FaceModel
 from contactplan.sim.scene import geometry_friction, planar_second_moments, rectangle, support_points
 
 from handmade_plans import F_MAX, HALF, LEFT_FACE, MU_PUSHER, RADIUS, TAU_MAX, knot, plan_document, push_knots
+
+FINGER = SimConfig(robot="finger")
+AS_PLANNED = SimConfig(robot="finger", reference=None)
 
 
 def _final_error(document: dict, simulation) -> tuple[float, float]:
@@ -64,7 +69,7 @@ def test_second_moments_and_rectangles():
 
 def test_centred_push_translates_the_box_straight():
     document = plan_document(push_knots(contact_y=0.0, force_angle=0.0, kappa=0.3, steps=10))
-    simulation = simulate_plan(document)
+    simulation = simulate_plan(document, AS_PLANNED)
     distance, angle = _final_error(document, simulation)
     assert document["goal"][0] > 0.2  # the plan pushes the box 0.23 m along +x
     assert distance < 2e-3 and abs(angle) < math.radians(0.5)
@@ -77,7 +82,7 @@ def test_off_centre_push_turns_the_box_as_the_limit_surface_predicts(contact_y, 
     document = plan_document(push_knots(contact_y=contact_y, force_angle=force_angle, kappa=0.3, steps=10))
     turn = document["goal"][2]
     assert abs(turn) > math.radians(90)
-    simulation = simulate_plan(document)
+    simulation = simulate_plan(document, AS_PLANNED)
     distance, angle = _final_error(document, simulation)
     assert np.sign(simulation.slider[-1, 2]) == np.sign(turn)
     assert abs(angle) < 0.08 * abs(turn)
@@ -91,11 +96,15 @@ def box_plan():
 
 def test_planned_push_ends_near_the_goal_open_loop(tmp_path, capsys, box_plan):
     path = box_plan.save(tmp_path / "plan.json")
-    assert main(["-q", "simulate", str(path), "--out", str(tmp_path)]) == 0
+    assert main(["-q", "simulate", str(path), "--robot", "finger", "--out", str(tmp_path)]) == 0
     summary = json.loads(capsys.readouterr().out)
     sim = json.loads((tmp_path / "sim.json").read_text())
     assert (tmp_path / "sim.png").stat().st_size > 10_000
-    assert sim["format"] == "contactplan.pushing.sim/1" and len(sim["t"]) == len(sim["slider"])
+    assert (tmp_path / "sim.html").read_text().lstrip().lower().startswith("<!doctype html")
+    assert sim["format"] == "contactplan.sim/1" and sim["robot"] == "finger" and sim["mode"] == "open_loop"
+    assert len(sim["t"]) == len(sim["slider"]) == len(sim["pusher_command"])
+    for key in ("final_position_error_m", "final_angle_error_rad", "success", "reachable", "tracking_rms_m", "unintended_contacts", "wall_time_s"):
+        assert key in sim["metrics"]
     assert summary["final_position_error_m"] < 0.03
     assert summary["final_angle_error_rad"] < math.radians(8)
     assert summary["max_tilt_rad"] < 0.01
@@ -111,10 +120,12 @@ def test_bad_simulation_input_is_rejected(tmp_path, capsys):
     document = plan_document(push_knots(contact_y=0.0, force_angle=0.0, kappa=0.1, steps=2))
     document["knots"][1]["slider"][0] = math.nan
     with pytest.raises(InputError, match="slider poses"):
-        simulate_plan(document)
+        simulate_plan(document, FINGER)
     del document["knots"]
     with pytest.raises(InputError, match="malformed pushing plan"):
-        simulate_plan(document)
+        simulate_plan(document, FINGER)
+    with pytest.raises(InputError, match="SimConfig.robot"):
+        SimConfig(robot="ur5")
     missing = tmp_path / "missing.json"
     assert main(["simulate", str(missing)]) == 2
     assert "cannot read plan file" in capsys.readouterr().err
@@ -166,7 +177,7 @@ def test_plan_phases_and_face_models():
 def test_closed_loop_corrects_a_misplaced_slider_that_open_loop_does_not():
     knots = push_knots(contact_y=0.05, force_angle=0.0, kappa=0.3, steps=8, t0=2.0)
     document = plan_document([knot(0.0, [0.0, 0.0, 0.0], (-0.3, 0.0)), *knots])
-    config = SimConfig(start_offset=(0.01, -0.01, 0.05))
+    config = SimConfig(robot="finger", start_offset=(0.01, -0.01, 0.05))
     open_loop = simulate_plan(document, config).metrics
     closed_loop = simulate_closed_loop(document, config).metrics
     assert open_loop["final_position_error_m"] > 0.01
@@ -177,9 +188,9 @@ def test_closed_loop_corrects_a_misplaced_slider_that_open_loop_does_not():
 
 def test_closed_loop_executes_a_planned_push(tmp_path, capsys, box_plan):
     path = box_plan.save(tmp_path / "plan.json")
-    assert main(["-q", "simulate", str(path), "--closed-loop", "--no-media"]) == 0
+    assert main(["-q", "simulate", str(path), "--robot", "finger", "--closed-loop", "--no-media"]) == 0
     summary = json.loads(capsys.readouterr().out)
-    assert summary["simulation"].endswith("sim_closed_loop.json")
+    assert summary["simulation"].endswith("sim.json") and summary["success"]
     assert summary["final_position_error_m"] < 0.01
     assert summary["final_angle_error_rad"] < math.radians(2.0)
     assert summary["max_tilt_rad"] < 0.01
@@ -204,14 +215,14 @@ def test_free_motion_goes_round_the_slider_when_the_command_lags():
     document = plan_document(
         [knot(0.0, rest, (x0, -0.05)), knot(0.3, rest, (x0, top)), knot(0.6, rest, (0.05, top)), knot(1.0, rest, (0.05, top))]
     )
-    metrics = simulate_closed_loop(document).metrics
+    metrics = simulate_closed_loop(document, FINGER).metrics
     assert metrics["final_position_error_m"] < 1e-3
     assert metrics["final_angle_error_rad"] < math.radians(0.5)
 
 
 def test_closed_loop_runs_a_plan_that_starts_in_contact():
     document = plan_document(push_knots(contact_y=0.03, force_angle=0.0, kappa=0.3, steps=6, t0=0.0))
-    metrics = simulate_closed_loop(document, SimConfig(start_offset=(0.02, 0.0, 0.0))).metrics
+    metrics = simulate_closed_loop(document, SimConfig(robot="finger", start_offset=(0.02, 0.0, 0.0))).metrics
     assert metrics["final_position_error_m"] < 0.005
     assert metrics["final_angle_error_rad"] < math.radians(1.0)
 
@@ -236,7 +247,7 @@ def test_closed_loop_plans_again_when_it_ends_off_the_goal(tmp_path, capsys):
     pushing = push_knots(0.0, 0.0, 0.3, steps=4, t0=2.0)
     retreat = knot(pushing[-1]["t"] + 2.0, pushing[-1]["slider"], (-0.3, 0.0))
     document = plan_document([knot(0.0, [0.0, 0.0, 0.0], (-0.3, 0.0)), *pushing, retreat])
-    config = SimConfig(start_offset=(-0.04, 0.04, 0.35))
+    config = SimConfig(robot="finger", start_offset=(-0.04, 0.04, 0.35))
     alone = simulate_closed_loop(document, config).metrics
     assert alone["final_position_error_m"] > 0.01 or alone["final_angle_error_rad"] > math.radians(5.0)
     again = simulate_closed_loop(document, config, replan=replanner(document)).metrics

@@ -19,7 +19,7 @@ log = logging.getLogger("contactplan")
 COMMANDS = {"push": push, "check": check, "simulate": simulate, "implicit": implicit}
 """Subcommand name -> module with ``add_parser(subparsers)`` and ``run(args) -> exit code``."""
 
-_VALUE_OPTIONS = ("--start", "--goal", "--pusher-start", "--pusher-goal")
+_VALUE_OPTIONS = ("--start", "--goal", "--pusher-start", "--pusher-goal", "--start-offset")
 
 
 def _join_negative_values(argv: list[str]) -> list[str]:

@@ -36,7 +36,7 @@ from contactplan.errors import ContactPlanError, InputError
 from contactplan.pushing.config import PhysicsConfig, PushingConfig
 from contactplan.pushing.geometry import Slider
 from contactplan.pushing.graph import face_modes
-from contactplan.pushing.modes import FaceContactMode
+from contactplan.pushing.modes import FaceContactMode, symbolic
 from contactplan.pushing.plan import physical_knots, problem_header
 from contactplan.pushing.problem import PushingProblem, rotation
 from contactplan.pushing.reference import contact_intervals, interpolate_knots
@@ -54,6 +54,8 @@ class SequenceConfig:
         min_knots, max_knots: bounds on the knots per contact.
         max_step_rotation_rad: largest rotation per step the solution may make (rad).
         friction_margin: the contact forces stay in the cone |f_t| ≤ margin · μ f_n (0 < margin ≤ 1).
+        fallback_margins: larger margins tried in turn when no solution inside the first cone
+            reaches the goal (a fixed mode sequence planned on the cone's edge may need it).
         pusher_clearance_m: a free pusher path moved to the new contact points must keep
             at least this gap to the slider (m), else it is replaced by a path around it.
         route_clearance_m: the gap such a path around the slider keeps (m).
@@ -79,6 +81,7 @@ class SequenceConfig:
     max_knots: int = 24
     max_step_rotation_rad: float = 0.3
     friction_margin: float = 0.7
+    fallback_margins: tuple[float, ...] = (0.85, 1.0)
     pusher_clearance_m: float = 0.002
     route_clearance_m: float = 0.01
     workspace_m: float = 0.8
@@ -182,10 +185,11 @@ def _problem(document: dict, config: SequenceConfig, pose, pusher) -> PushingPro
         workspace_m=config.workspace_m,
         max_step_rotation_rad=config.max_step_rotation_rad,
     )
-    return PushingProblem(
-        slider, np.asarray(pose, dtype=float), np.asarray(document["goal"], dtype=float),
-        np.asarray(pusher, dtype=float), np.asarray(document["pusher_goal"], dtype=float), settings,
-    )
+    goal = np.asarray(document["goal"], dtype=float)
+    radius = float(document["pusher_radius"])
+    p_SG = rotation(goal[2]).T @ (np.asarray(document["pusher_goal"], dtype=float) - goal[:2])
+    pusher_goal = goal[:2] + rotation(goal[2]) @ _clear(document["slider"]["parts"], p_SG, radius + config.pusher_clearance_m)
+    return PushingProblem(slider, np.asarray(pose, dtype=float), goal, np.asarray(pusher, dtype=float), pusher_goal, settings)
 
 
 def _clear(parts, p_S: np.ndarray, distance_m: float) -> np.ndarray:
@@ -273,6 +277,7 @@ class _Chain:
         f = -mode.normal + tangential * mode.tangent
         return [f[0], f[1], r[0] * f[1] - r[1] * f[0]]
 
+    @symbolic
     def _contact(self, prog, n: int, mode: FaceContactMode, soft: bool):
         """Variables and constraints of contact n (see module docstring); returns (θ, p, f_t, s, a)."""
         from pydrake.symbolic import cos, sin
@@ -423,6 +428,8 @@ def _free_path(chain: _Chain, values: dict, run: list[Segment], before: str | No
         last = chain.modes[after].pusher_position(float(values[after]["a"][0])) * rho
     knots = [k for seg in run for k in seg.knots]
     old = np.array([rotation(doc["knots"][k]["slider"][2]).T @ (np.asarray(doc["knots"][k]["pusher"]) - doc["knots"][k]["slider"][:2]) for k in knots])
+    if len(old) < 2:
+        old = np.array([first, last])
     length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(old, axis=0), axis=1))])
     s = length / length[-1] if length[-1] > 1e-12 else np.linspace(0.0, 1.0, len(old))
     path = old + (1 - s)[:, None] * (first - old[0]) + s[:, None] * (last - old[-1])
@@ -471,11 +478,19 @@ def resolve_sequence(
         radius = float(document["pusher_radius"])
         p_SP = rotation(start_pose[2]).T @ (pusher - start_pose[:2])
         pusher = start_pose[:2] + rotation(start_pose[2]) @ _clear(document["slider"]["parts"], p_SP, radius + config.pusher_clearance_m)
-        problem = _problem(document, config, start_pose, pusher)
-        chain = _Chain(problem, document, keep, config, progress)
+        chains = []
+        for margin in (config.friction_margin, *[m for m in config.fallback_margins if m > config.friction_margin]):
+            settings = replace(config, friction_margin=margin)
+            problem = _problem(document, settings, start_pose, pusher)
+            chains.append((margin, problem, _Chain(problem, document, keep, settings, progress)))
     except (InputError, ContactPlanError) as exc:
         return SequenceSolution(SequenceStatus.INVALID_START, None, time.perf_counter() - started, str(exc))
-    values, status, cost = chain.solve()
+    for margin, problem, chain in chains:
+        values, status, cost = chain.solve()
+        if values is not None:
+            break
+    if values is None:
+        margin, problem, chain = chains[0]
     goal_error = 0.0
     if values is None and config.goal_weight > 0:
         values, status, cost = chain.solve(soft_goal=True)
@@ -483,7 +498,13 @@ def resolve_sequence(
             last = values[chain.segments[chain.contacts[-1]].mode]
             reached = np.array([last["p"][-1, 0] * problem.rho, last["p"][-1, 1] * problem.rho, math.atan2(last["s"][-1], last["c"][-1])])
             goal_error = float(np.linalg.norm(reached[:2] - problem.goal[:2]))
-            problem = replace(problem, goal=reached)
+            p_SG = rotation(reached[2]).T @ (problem.pusher_goal - reached[:2])
+            gap = float(document["pusher_radius"]) + config.pusher_clearance_m
+            pusher_goal = reached[:2] + rotation(reached[2]) @ _clear(document["slider"]["parts"], p_SG, gap)
+            try:
+                problem = replace(problem, goal=reached, pusher_goal=pusher_goal)
+            except InputError as exc:  # the reached pose leaves the workspace
+                return SequenceSolution(SequenceStatus.FAILED, None, time.perf_counter() - started, str(exc), tuple(chain.knots))
             chain.problem = problem
     elapsed = time.perf_counter() - started
     if values is None:
@@ -523,7 +544,7 @@ def resolve_sequence(
                 "first_contact": first_contact,
                 "contacts": [seg.mode for seg in keep if seg.face is not None],
                 "knots_per_contact": chain.knots,
-                "friction_margin": config.friction_margin,
+                "friction_margin": margin,
                 "solve_time_s": elapsed,
                 "solver_status": status,
                 "goal_reached": goal_error == 0.0,

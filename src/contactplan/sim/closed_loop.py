@@ -319,6 +319,8 @@ def simulate_closed_loop(
         return unreachable(prepared, config, "closed_loop")
     scene = build_scene(prepared.reference, config, None, make_robot(config, prepared.start_q), meshcat)
     simulator, root = place(scene, prepared.motion, config)
+    start = prepared.motion.p[0]
+    scene.ramp.FixValue(root, np.array([start[0], start[1], 0.0, 0.0, 0.0]))
     mu = config.friction_pusher
     execution = _Execution(prepared.reference, config.hold_s, mpc, mu)
     recorder = Recorder(scene, root, execution.motion, prepared.reference["slider"]["vertices"])

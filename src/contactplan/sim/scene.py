@@ -1,6 +1,6 @@
 """A Drake scene for executing a pushing plan: table, slider and a robot that pushes it.
 
-* Table: a rigid hydroelastic half-space z ≤ 0 in W (the plan's frame).
+* Table: a rigid hydroelastic box whose top is z = 0 in W (the plan's frame), 1.2 m square.
 * Slider S: the plan's polygon extruded to ``slider_height_m``, mass from the plan
   (or ``SimConfig.mass_kg``), inertia of a uniform prism. Its support should give the
   uniform pressure over the footprint that the planner's limit surface assumes (τ_max from it):
@@ -36,6 +36,8 @@ from contactplan.pushing.sequence import SequenceConfig
 from contactplan.sim.iiwa import IiwaConfig
 
 ROBOTS = ("iiwa", "finger")
+TABLE_SIDE_M = 1.2
+TABLE_THICKNESS_M = 0.1
 
 
 @dataclass(frozen=True)
@@ -299,7 +301,7 @@ def build_scene(document: dict, config: SimConfig, trajectory=None, robot=None, 
     a pydrake trajectory (open loop), or None for a command ramp set by a controller
     (``Scene.ramp``); ``robot``: from :func:`make_robot` (default: ``config.robot``'s);
     ``meshcat``: a pydrake Meshcat to draw the scene in (and record it)."""
-    from pydrake.geometry import Box, HalfSpace, MeshcatVisualizer, MeshcatVisualizerParams, Role
+    from pydrake.geometry import Box, MeshcatVisualizer, MeshcatVisualizerParams, Role
     from pydrake.math import RigidTransform
     from pydrake.multibody.plant import AddMultibodyPlant, MultibodyPlantConfig
     from pydrake.systems.framework import DiagramBuilder
@@ -317,8 +319,10 @@ def build_scene(document: dict, config: SimConfig, trajectory=None, robot=None, 
         ),
         builder,
     )
-    plant.RegisterCollisionGeometry(plant.world_body(), RigidTransform(), HalfSpace(), "table", proximity(friction["table"], "rigid", config))
-    plant.RegisterVisualGeometry(plant.world_body(), RigidTransform([0.0, 0.0, -0.02]), Box(1.0, 1.0, 0.04), "table_visual", np.array([0.75, 0.7, 0.62, 1.0]))
+    top = RigidTransform([0.0, 0.0, -0.5 * TABLE_THICKNESS_M])
+    table = Box(TABLE_SIDE_M, TABLE_SIDE_M, TABLE_THICKNESS_M)
+    plant.RegisterCollisionGeometry(plant.world_body(), top, table, "table", proximity(friction["table"], "rigid", config))
+    plant.RegisterVisualGeometry(plant.world_body(), top, table, "table_visual", np.array([0.75, 0.7, 0.62, 1.0]))
     slider = _add_slider(plant, document, config, world["mass_kg"], friction["slider"])
     robot = robot or make_robot(config)
     finger = proximity(friction["pusher"], "compliant", config, config.finger_modulus_pa) if config.finger_modulus_pa else proximity(friction["pusher"], None, config)
@@ -331,6 +335,7 @@ def build_scene(document: dict, config: SimConfig, trajectory=None, robot=None, 
     if meshcat is not None:
         params = MeshcatVisualizerParams(role=Role.kIllustration, publish_period=1.0 / 30.0)
         visualizer = MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat, params)
+        meshcat.SetCameraPose(np.array([-0.9, -1.1, 1.2]), np.array([0.0, 0.0, 0.1]))
     diagram = builder.Build()
     diagram_ramp = diagram.get_input_port(ramp) if ramp is not None else None
     return Scene(diagram, plant, slider, robot, command, diagram_ramp, visualizer)

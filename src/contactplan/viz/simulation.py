@@ -1,9 +1,10 @@
-"""Figure of a simulated replay (``contactplan.pushing.sim/1``) next to its plan.
+"""Figure and recording of an executed plan (``contactplan.sim/1``).
 
-Left: the workspace with the plan's slider outlines (dashed) and the simulated ones
-(filled) at the same times, both slider-centre paths, the simulated pusher path, the
-goal and the simulated final pose. Right: distance and angle between the simulated and
-the planned slider pose against time.
+:func:`plot_simulation`: left, the workspace with the executed plan's slider outlines
+(dashed) and the simulated ones (filled) at the same times, both slider-centre paths, the
+simulated pusher path, the goal and the simulated final pose; right, distance and angle
+between the simulated and the planned slider pose against time. :func:`write_recording`:
+the Meshcat recording of the run as one self-contained HTML file.
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ def plot_simulation(plan: dict, sim: dict, path: str | Path) -> Path:
         p_sim = np.asarray(sim["pusher"], dtype=float).reshape(-1, 2)
         metrics = sim["metrics"]
         label = str(sim.get("mode", "open_loop")).replace("_", " ")
+        robot = str(sim.get("robot", "finger"))
     except (KeyError, TypeError, ValueError) as exc:
         raise InputError(f"malformed simulation or plan: {exc!r}") from None
     path = Path(path)
@@ -96,13 +98,26 @@ def plot_simulation(plan: dict, sim: dict, path: str | Path) -> Path:
     if metrics.get("replan_times_s"):
         ax_d.legend(loc="best", fontsize=7)
     replans = metrics.get("replans", 0)
+    outcome = (
+        f"final error {1e3 * metrics['final_position_error_m']:.1f} mm, {math.degrees(metrics['final_angle_error_rad']):.2f}°"
+        if metrics.get("reachable", True)
+        else "not executed: the pusher path leaves the arm's reach"
+    )
     fig.suptitle(
-        f"{plan['slider'].get('name', 'slider')}, {label} in Drake: final error "
-        f"{1e3 * metrics['final_position_error_m']:.1f} mm, {math.degrees(metrics['final_angle_error_rad']):.2f}°"
+        f"{plan['slider'].get('name', 'slider')}, {label} on the {robot} in Drake: {outcome}"
         + (f" ({replans} new plan{'s' if replans > 1 else ''} on the way)" if replans else ""),
         fontsize=12,
     )
     fig.savefig(path, dpi=130)
     plt.close(fig)
     log.info("wrote simulation figure %s", path)
+    return path
+
+
+def write_recording(meshcat, path: str | Path) -> Path:
+    """Write the Meshcat scene and its published recording as one self-contained HTML file."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(meshcat.StaticHtml())
+    log.info("wrote simulation recording %s", path)
     return path
