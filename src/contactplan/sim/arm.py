@@ -5,7 +5,7 @@ The chain, every ``IiwaConfig.ik_time_step_s`` (1 kHz), from the desired pusher 
 
 1. :class:`~contactplan.sim.command.FingerPose`: X_WF desired, the finger tip at the
    commanded (x, y), at the height that keeps the finger's lower end ``pusher_clearance_m``
-   above the table, pointing down;
+   above the table, pointing down, turned about its axis as the finger is;
 2. Drake's ``DifferentialInverseKinematicsIntegrator``: joint velocities whose tip twist best
    matches the pose error (rotation about the finger's own axis left free), within the joint
    position limits (kept ``joint_margin_rad`` inside the model's) and velocity limits
@@ -79,14 +79,15 @@ class IiwaRobot:
         params.set_nominal_joint_position(nominal)
         params.set_joint_centering_gain(c.joint_centering_gain * np.eye(ARM_JOINTS))
         world = self.control_plant.world_frame()
-        self.pose = builder.AddSystem(FingerPose(self.tip_height_m))
+        self.pose = builder.AddSystem(FingerPose(self.tip_height_m, self.control_plant, self.control_arm.tip))
         self.ik = builder.AddSystem(DifferentialInverseKinematicsIntegrator(self.control_plant, world, self.control_arm.tip, c.ik_time_step_s, params))
         self.interpolator = builder.AddSystem(StateInterpolatorWithDiscreteDerivative(ARM_JOINTS, c.ik_time_step_s, suppress_initial_transient=True))
         gains = [np.full(ARM_JOINTS, g) for g in (c.kp, c.ki, c.kd)]
         self.controller = builder.AddSystem(InverseDynamicsController(self.control_plant, *gains, False))
-        builder.Connect(desired_state_port, self.pose.get_input_port())
+        builder.Connect(desired_state_port, self.pose.GetInputPort("desired_state"))
         builder.Connect(self.pose.get_output_port(), self.ik.GetInputPort("X_AE_desired"))
         builder.Connect(self.ik.get_output_port(), self.interpolator.get_input_port())
+        builder.Connect(self.ik.get_output_port(), self.pose.GetInputPort("q"))
         builder.Connect(self.interpolator.get_output_port(), self.controller.get_input_port_desired_state())
         builder.Connect(plant.get_state_output_port(self.arm.model), self.controller.get_input_port_estimated_state())
         builder.Connect(self.controller.get_output_port_control(), plant.get_actuation_input_port(self.arm.model))

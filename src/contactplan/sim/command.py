@@ -44,21 +44,35 @@ class PusherCommand(_leaf()):
 
 class FingerPose(_leaf()):
     """X_WF desired: the tip at (x, y, ``height_m``) of the pusher command, finger pointing down
-    (z_F = −z_W), its rotation about its axis that of a fixed frame (the differential IK does
-    not track it)."""
+    (z_F = −z_W). Its rotation about its own axis is the one the finger has (from the joint
+    positions ``q`` of the differential IK, through ``plant``), so that the pose error holds no
+    spin about the axis, which the differential IK does not track: an error there would also
+    turn, through the logarithm of the rotation error, into tilt requests that slow the tip."""
 
-    def __init__(self, height_m: float) -> None:
+    def __init__(self, height_m: float, plant=None, tip_frame=None) -> None:
         from pydrake.common.value import AbstractValue
-        from pydrake.math import RigidTransform, RotationMatrix
+        from pydrake.math import RigidTransform
 
         super().__init__()
         self.height_m = height_m
-        self.rotation = RotationMatrix.MakeXRotation(np.pi)
+        self.plant, self.tip = plant, tip_frame
+        self.context = None if plant is None else plant.CreateDefaultContext()
         self.state = self.DeclareVectorInputPort("desired_state", 4)
+        self.q = None if plant is None else self.DeclareVectorInputPort("q", plant.num_positions())
         self.DeclareAbstractOutputPort("X_WF", lambda: AbstractValue.Make(RigidTransform()), self._calc)
+
+    def _rotation(self, context):
+        from pydrake.math import RotationMatrix
+
+        yaw = 0.0
+        if self.q is not None:
+            self.plant.SetPositions(self.context, self.q.Eval(context))
+            x_axis = self.plant.CalcRelativeTransform(self.context, self.plant.world_frame(), self.tip).rotation().matrix()[:, 0]
+            yaw = float(np.arctan2(x_axis[1], x_axis[0]))
+        return RotationMatrix.MakeZRotation(yaw).multiply(RotationMatrix.MakeXRotation(np.pi))
 
     def _calc(self, context, output) -> None:
         from pydrake.math import RigidTransform
 
         x, y = self.state.Eval(context)[:2]
-        output.set_value(RigidTransform(self.rotation, [x, y, self.height_m]))
+        output.set_value(RigidTransform(self._rotation(context), [x, y, self.height_m]))
