@@ -1,25 +1,24 @@
 """The continuous variables of a plan's fixed mode sequence, solved again from a given state.
 
-A plan (``contactplan.pushing.plan/1``) is a sequence of modes: free pusher motions around
-a resting slider and face contacts. With the sequence of contacted faces fixed, what is left
-is the chain of the contacts' QCQPs (:class:`~contactplan.pushing.modes.FaceContactMode`):
-contact j on face f_j with K_j knots, its first pose the last pose of contact j − 1 (the
-slider rests in between), the first contact starting at a given pose x₀ and the last one
-ending at the goal. :func:`resolve_sequence` solves that chain with SNOPT, warm-started from
-the plan's own knots, and returns it as a plan again. Used
+With the plan's sequence of contacted faces fixed, what is left is a chain of contacts:
+contact j on face f_j (geometry and contact range from :func:`~contactplan.pushing.graph.face_modes`)
+with K_j knots of slider pose (θ_k, p_k), one contact point a_j, and per step a pusher force
+f = −n + f_t,k t (normal component 1, |f_t| ≤ margin · μ) and a scale s_k ≥ 0. In the
+planner's non-dimensional units the step's twist is V_k = s_k ∇H(w_k), w_k = (f, r(a) × f),
+H the force–motion model (:mod:`contactplan.pushing.force_motion`: the quartic fitted to the
+exact limit surface, or the planner's ellipsoid), and the knots follow the trapezoidal rule
+p_{k+1} − p_k = ½ (R(θ_k) + R(θ_{k+1})) V_xy, sin(θ_{k+1} − θ_k) = V_ω (the checker's
+semantics). Consecutive contacts share the resting pose; the first starts at the given pose,
+the last ends at the goal. Cost Σ ‖V_k‖² + w_f f_t². :func:`resolve_sequence` solves it with
+SNOPT from the plan's own knots (resampled), within the friction margin, then larger ones,
+and if none reaches the goal, minimizes the distance to it (reported). Used
 
-* before execution, on the whole plan, with more knots per contact (each step turns at most
-  ``SequenceConfig.step_rotation_rad``), the trapezoidal rule (its step has the direction of
-  the arc a push with a force fixed in the slider frame makes) and friction forces kept
-  inside the cone of ``friction_margin`` · μ: a reference a controller can track;
-* during execution, from the measured slider pose after a contact, on the contacts still
-  to come: the next contact absorbs the error of the last one.
+* before execution, with more knots per contact (steps of at most ``step_rotation_rad``):
+  a reference inside the friction cone that a controller can track;
+* during execution, from the measured state, after each contact and during contacts.
 
-Free motions between contacts keep the plan's pusher path in the slider frame, its ends
-moved to the new contact points (linearly along the path), where that stays
-``pusher_clearance_m`` clear of the slider; else the pusher goes round the slider's convex
-hull at ``route_clearance_m``. The plan states the friction coefficient of the
-original problem; its forces satisfy the smaller cone, so the checker accepts it.
+Free motion between contacts: :mod:`contactplan.pushing.sequence_free`. The plan states the
+original friction coefficient; its forces satisfy the smaller cone.
 """
 
 from __future__ import annotations
@@ -40,6 +39,7 @@ from contactplan.pushing.modes import FaceContactMode, symbolic
 from contactplan.pushing.plan import physical_knots, problem_header
 from contactplan.pushing.problem import PushingProblem, rotation
 from contactplan.pushing.reference import contact_intervals, interpolate_knots
+from contactplan.pushing.sequence_free import clear_of, free_path
 
 log = logging.getLogger(__name__)
 
@@ -62,9 +62,6 @@ class SequenceConfig:
         workspace_m: side of the square the slider centre stays in (m); a little larger than
             the planner's 0.6 m so that a measured pose just past its edge can still be solved.
         major_iterations: SNOPT's major iteration limit.
-        contact_point_weight: when solving from inside a contact, None keeps the contact point
-            where the pusher is; a weight w lets it move along the face at the cost w · Δa²
-            (Δa in fractions of the face), the pusher sliding there first.
         model: the slider's force–motion model (:mod:`contactplan.pushing.force_motion`):
             ``"quartic"`` (default), the convex quartic fitted to the slider's exact limit
             surface under uniform pressure, or ``"ellipsoid"``, the planner's.
@@ -86,7 +83,6 @@ class SequenceConfig:
     route_clearance_m: float = 0.01
     workspace_m: float = 0.8
     major_iterations: int = 400
-    contact_point_weight: float | None = None
     model: str = "quartic"
     force_weight: float = 0.1
     goal_weight: float = 1e4
@@ -188,23 +184,8 @@ def _problem(document: dict, config: SequenceConfig, pose, pusher) -> PushingPro
     goal = np.asarray(document["goal"], dtype=float)
     radius = float(document["pusher_radius"])
     p_SG = rotation(goal[2]).T @ (np.asarray(document["pusher_goal"], dtype=float) - goal[:2])
-    pusher_goal = goal[:2] + rotation(goal[2]) @ _clear(document["slider"]["parts"], p_SG, radius + config.pusher_clearance_m)
+    pusher_goal = goal[:2] + rotation(goal[2]) @ clear_of(document["slider"]["parts"], p_SG, radius + config.pusher_clearance_m)
     return PushingProblem(slider, np.asarray(pose, dtype=float), goal, np.asarray(pusher, dtype=float), pusher_goal, settings)
-
-
-def _clear(parts, p_S: np.ndarray, distance_m: float) -> np.ndarray:
-    """``p_S`` (slider frame) if it lies at least ``distance_m`` from the union of ``parts``,
-    else the nearest point at that distance."""
-    from shapely.geometry import Point, Polygon
-    from shapely.ops import unary_union
-
-    shape = unary_union([Polygon(np.asarray(part, dtype=float)) for part in parts])
-    point = Point(float(p_S[0]), float(p_S[1]))
-    if shape.distance(point) >= distance_m:
-        return np.asarray(p_S, dtype=float)
-    ring = shape.buffer(distance_m).exterior
-    nearest = ring.interpolate(ring.project(point))
-    return np.array([nearest.x, nearest.y])
 
 
 class _Chain:
@@ -213,7 +194,6 @@ class _Chain:
     def __init__(self, problem: PushingProblem, document: dict, segs: list[Segment], config: SequenceConfig, progress: float | None = None) -> None:
         self.problem, self.document, self.segments, self.config = problem, document, segs, config
         self.progress = progress
-        self.current_a: float | None = None
         self.model = model_of(config.model, document, problem.rho)
         self.contacts = [j for j, s in enumerate(segs) if s.face is not None]
         by_face = {m.face: m for m in face_modes(problem)}
@@ -236,9 +216,7 @@ class _Chain:
                 p_SP = problem.pusher_in_slider_frame(start, problem.pusher_start) / rho
                 edge = mode.v1 - mode.v0
                 a = float(np.clip((p_SP - mode.radius * mode.normal - mode.v0) @ edge / (edge @ edge), *mode.contact_range))
-                self.current_a = a
-                if config.contact_point_weight is None:
-                    mode = replace(mode, contact_range=(a, a))
+                mode = replace(mode, contact_range=(a, a))
             self.modes[seg.mode] = mode
             self.knots.append(count)
 
@@ -282,7 +260,7 @@ class _Chain:
         """Variables and constraints of contact n (see module docstring); returns (θ, p, f_t, s, a)."""
         from pydrake.symbolic import cos, sin
 
-        K, rho = mode.num_knots, self.problem.rho
+        K = mode.num_knots
         theta = np.empty(K, dtype=object)
         p = np.empty((K, 2), dtype=object)
         fixed = {0: mode.first_pose, K - 1: None if soft else mode.last_pose}
@@ -338,8 +316,6 @@ class _Chain:
             prog.SetInitialGuess(ft, guess["ft"])
             prog.SetInitialGuess(scale, guess["scale"])
             prog.SetInitialGuess(a, guess["a"])
-            if n == 0 and self.current_a is not None and self.config.contact_point_weight is not None:
-                prog.AddQuadraticErrorCost(np.array([[self.config.contact_point_weight]]), np.array([self.current_a]), np.array([a]))
             if previous is not None:
                 for x, y in [(previous[1][-1, 0], p[0, 0]), (previous[1][-1, 1], p[0, 1]), (previous[0][-1], theta[0])]:
                     prog.AddLinearEqualityConstraint(x - y == 0)
@@ -370,51 +346,11 @@ class _Chain:
         return values, status, float(result.get_optimal_cost())
 
 
-def _route_around(parts, a: np.ndarray, b: np.ndarray, gap: float) -> np.ndarray:
-    """A pusher path from ``a`` to ``b`` (slider frame) that keeps ``gap`` from the slider's
-    convex hull except at its ends: straight if that is clear, else out to the hull grown by
-    ``gap``, along it the shorter way round, and in to ``b``."""
-    from shapely.geometry import LineString, MultiPoint, Point
-
-    hull = MultiPoint([tuple(v) for part in parts for v in np.asarray(part, dtype=float)]).convex_hull
-    grown = hull.buffer(gap, quad_segs=4)
-    if not LineString([tuple(a), tuple(b)]).intersects(hull.buffer(gap - 1e-6)):
-        return np.array([a, b], dtype=float)
-    ring = grown.exterior
-    total = ring.length
-    s_a, s_b = ring.project(Point(*a)), ring.project(Point(*b))
-    forward = (s_b - s_a) % total
-    step = 0.01
-    if forward <= total - forward:
-        arc = s_a + np.linspace(0.0, forward, max(2, int(math.ceil(forward / step)) + 1))
-    else:
-        arc = s_a - np.linspace(0.0, total - forward, max(2, int(math.ceil((total - forward) / step)) + 1))
-    points = [np.array(ring.interpolate(float(x % total)).coords[0]) for x in arc]
-    return np.array([a, *points, b], dtype=float)
-
-
-def _clear_path(parts, path: np.ndarray, gap: float, samples: int = 10) -> bool:
-    """Whether the polyline ``path`` keeps at least ``gap`` from the slider between its ends."""
-    from shapely.geometry import Point, Polygon
-    from shapely.ops import unary_union
-
-    shape = unary_union([Polygon(np.asarray(part, dtype=float)) for part in parts])
-    for k in range(len(path) - 1):
-        for s in np.linspace(0.0, 1.0, samples):
-            if (k == 0 and s == 0.0) or (k == len(path) - 2 and s == 1.0):
-                continue
-            if shape.distance(Point(*((1 - s) * path[k] + s * path[k + 1]))) < gap - 1e-9:
-                return False
-    return True
-
-
-def _free_path(chain: _Chain, values: dict, run: list[Segment], before: str | None, after: str | None) -> dict:
+def _free_values(chain: _Chain, values: dict, run: list[Segment], before: str | None, after: str | None) -> dict:
     """Values of one free mode replacing the consecutive free segments ``run`` between the
-    contacts ``before`` and ``after`` (mode names; None: the start or the goal): the slider
-    at rest where ``before`` ends; the plan's pusher path in the slider frame with its ends
-    moved to the new contact points (the shift fading linearly along the path) if it stays
-    clear of the slider, else a path around the slider's hull."""
-    problem, doc, rho = chain.problem, chain.document, chain.problem.rho
+    contacts ``before`` and ``after`` (mode names; None: the start or the goal): the slider at
+    rest where ``before`` ends, the pusher on :func:`~contactplan.pushing.sequence_free.free_path`."""
+    problem, rho = chain.problem, chain.problem.rho
     if before is None:
         pose = problem.start
         first = problem.pusher_in_slider_frame(pose, problem.pusher_start)
@@ -426,17 +362,73 @@ def _free_path(chain: _Chain, values: dict, run: list[Segment], before: str | No
         last = problem.pusher_in_slider_frame(problem.goal, problem.pusher_goal)
     else:
         last = chain.modes[after].pusher_position(float(values[after]["a"][0])) * rho
-    knots = [k for seg in run for k in seg.knots]
-    old = np.array([rotation(doc["knots"][k]["slider"][2]).T @ (np.asarray(doc["knots"][k]["pusher"]) - doc["knots"][k]["slider"][:2]) for k in knots])
-    if len(old) < 2:
-        old = np.array([first, last])
-    length = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(old, axis=0), axis=1))])
-    s = length / length[-1] if length[-1] > 1e-12 else np.linspace(0.0, 1.0, len(old))
-    path = old + (1 - s)[:, None] * (first - old[0]) + s[:, None] * (last - old[-1])
-    radius, parts = float(doc["pusher_radius"]), doc["slider"]["parts"]
-    if not _clear_path(parts, path, radius + chain.config.pusher_clearance_m):
-        path = _route_around(parts, first, last, radius + chain.config.route_clearance_m)
+    path = free_path(problem, chain.document, chain.config, [k for seg in run for k in seg.knots], first, last)
     return {"p": pose[:2] / rho, "c": np.array([math.cos(pose[2])]), "s": np.array([math.sin(pose[2])]), "q": path / rho}
+
+
+def _chains(document: dict, config: SequenceConfig, keep: list[Segment], start_pose, pusher, progress) -> list:
+    """(margin, problem, chain) for the friction margin and each larger fallback one."""
+    radius = float(document["pusher_radius"])
+    p_SP = rotation(start_pose[2]).T @ (pusher - start_pose[:2])
+    pusher = start_pose[:2] + rotation(start_pose[2]) @ clear_of(document["slider"]["parts"], p_SP, radius + config.pusher_clearance_m)
+    chains = []
+    for margin in (config.friction_margin, *[m for m in config.fallback_margins if m > config.friction_margin]):
+        settings = replace(config, friction_margin=margin)
+        problem = _problem(document, settings, start_pose, pusher)
+        chains.append((margin, problem, _Chain(problem, document, keep, settings, progress)))
+    return chains
+
+
+def _solve(chains: list, document: dict, config: SequenceConfig):
+    """Solve the chains in turn until one reaches the goal; else the first with the goal soft.
+    Returns (margin, problem, chain, values or None, status, cost, goal error in m)."""
+    for margin, problem, chain in chains:
+        values, status, cost = chain.solve()
+        if values is not None:
+            return margin, problem, chain, values, status, cost, 0.0
+    margin, problem, chain = chains[0]
+    if config.goal_weight <= 0:
+        return margin, problem, chain, None, status, cost, math.inf
+    values, status, cost = chain.solve(soft_goal=True)
+    if values is None:
+        return margin, problem, chain, None, status, cost, math.inf
+    last = values[chain.segments[chain.contacts[-1]].mode]
+    reached = np.array([last["p"][-1, 0] * problem.rho, last["p"][-1, 1] * problem.rho, math.atan2(last["s"][-1], last["c"][-1])])
+    p_SG = rotation(reached[2]).T @ (problem.pusher_goal - reached[:2])
+    gap = float(document["pusher_radius"]) + config.pusher_clearance_m
+    pusher_goal = reached[:2] + rotation(reached[2]) @ clear_of(document["slider"]["parts"], p_SG, gap)
+    try:
+        problem = replace(problem, goal=reached, pusher_goal=pusher_goal)
+    except InputError as exc:  # the reached pose leaves the workspace
+        return margin, problem, chain, None, str(exc), cost, math.inf
+    chain.problem = problem
+    return margin, problem, chain, values, status, cost, float(np.linalg.norm(reached[:2] - np.asarray(document["goal"][:2])))
+
+
+def _document(document: dict, chain: _Chain, problem, values: dict, keep: list[Segment]) -> tuple[dict, list[str]]:
+    """The plan of the solved chain: its contacts and the free motions between them."""
+    names: list[str] = []
+    modes: dict = dict(chain.modes)
+    j = 0
+    while j < len(keep):
+        if keep[j].face is not None:
+            names.append(keep[j].mode)
+            j += 1
+            continue
+        end = j
+        while end < len(keep) and keep[end].face is None:
+            end += 1
+        before = keep[j - 1].mode if j > 0 else None
+        after = keep[end].mode if end < len(keep) else None
+        values[keep[j].mode] = _free_values(chain, values, keep[j:end], before, after)
+        modes[keep[j].mode] = None
+        names.append(keep[j].mode)
+        j = end
+    knots = physical_knots(problem, modes, values, ("source", *names, "target"))
+    header = problem_header(problem)
+    header["friction"] = dict(document["friction"])
+    header["goal"] = list(map(float, document["goal"]))
+    return {**header, "lower_bound": None, "gap": None, "modes": names, "knots": [k.to_json() for k in knots]}, names
 
 
 def resolve_sequence(
@@ -471,85 +463,30 @@ def resolve_sequence(
     if first_contact >= len(contact_segments):
         return SequenceSolution(SequenceStatus.NO_CONTACT, None, 0.0, "no contact left")
     begin = contact_segments[first_contact - 1] + 1 if first_contact > 0 else 0
-    if progress is not None:
-        begin = contact_segments[first_contact]
-    keep = segs[begin:]
+    keep = segs[contact_segments[first_contact] if progress is not None else begin :]
     try:
-        radius = float(document["pusher_radius"])
-        p_SP = rotation(start_pose[2]).T @ (pusher - start_pose[:2])
-        pusher = start_pose[:2] + rotation(start_pose[2]) @ _clear(document["slider"]["parts"], p_SP, radius + config.pusher_clearance_m)
-        chains = []
-        for margin in (config.friction_margin, *[m for m in config.fallback_margins if m > config.friction_margin]):
-            settings = replace(config, friction_margin=margin)
-            problem = _problem(document, settings, start_pose, pusher)
-            chains.append((margin, problem, _Chain(problem, document, keep, settings, progress)))
+        chains = _chains(document, config, keep, start_pose, pusher, progress)
     except (InputError, ContactPlanError) as exc:
         return SequenceSolution(SequenceStatus.INVALID_START, None, time.perf_counter() - started, str(exc))
-    for margin, problem, chain in chains:
-        values, status, cost = chain.solve()
-        if values is not None:
-            break
-    if values is None:
-        margin, problem, chain = chains[0]
-    goal_error = 0.0
-    if values is None and config.goal_weight > 0:
-        values, status, cost = chain.solve(soft_goal=True)
-        if values is not None:
-            last = values[chain.segments[chain.contacts[-1]].mode]
-            reached = np.array([last["p"][-1, 0] * problem.rho, last["p"][-1, 1] * problem.rho, math.atan2(last["s"][-1], last["c"][-1])])
-            goal_error = float(np.linalg.norm(reached[:2] - problem.goal[:2]))
-            p_SG = rotation(reached[2]).T @ (problem.pusher_goal - reached[:2])
-            gap = float(document["pusher_radius"]) + config.pusher_clearance_m
-            pusher_goal = reached[:2] + rotation(reached[2]) @ _clear(document["slider"]["parts"], p_SG, gap)
-            try:
-                problem = replace(problem, goal=reached, pusher_goal=pusher_goal)
-            except InputError as exc:  # the reached pose leaves the workspace
-                return SequenceSolution(SequenceStatus.FAILED, None, time.perf_counter() - started, str(exc), tuple(chain.knots))
-            chain.problem = problem
+    margin, problem, chain, values, status, cost, goal_error = _solve(chains, document, config)
     elapsed = time.perf_counter() - started
     if values is None:
         log.info("fixed-sequence solve from contact %d failed: %s (%.2f s)", first_contact, status, elapsed)
         return SequenceSolution(SequenceStatus.FAILED, None, elapsed, status, tuple(chain.knots))
-    names: list[str] = []
-    modes: dict = dict(chain.modes)
-    j = 0
-    while j < len(keep):
-        if keep[j].face is not None:
-            names.append(keep[j].mode)
-            j += 1
-            continue
-        end = j
-        while end < len(keep) and keep[end].face is None:
-            end += 1
-        before = keep[j - 1].mode if j > 0 else None
-        after = keep[end].mode if end < len(keep) else None
-        values[keep[j].mode] = _free_path(chain, values, keep[j:end], before, after)
-        modes[keep[j].mode] = None
-        names.append(keep[j].mode)
-        j = end
-    knots = physical_knots(problem, modes, values, ("source", *names, "target"))
-    header = problem_header(problem)
-    header["friction"] = dict(document["friction"])
-    header["goal"] = list(map(float, document["goal"]))
-    new = {
-        **header,
-        "lower_bound": None,
-        "cost": cost,
-        "gap": None,
-        "modes": names,
-        "knots": [k.to_json() for k in knots],
-        "stats": {
-            "sequence": {
-                "source_modes": list(document.get("modes", [])),
-                "first_contact": first_contact,
-                "contacts": [seg.mode for seg in keep if seg.face is not None],
-                "knots_per_contact": chain.knots,
-                "friction_margin": margin,
-                "solve_time_s": elapsed,
-                "solver_status": status,
-                "goal_reached": goal_error == 0.0,
-                "goal_error_m": goal_error,
-            }
-        },
+    new, names = _document(document, chain, problem, values, keep)
+    new["cost"] = cost
+    new["stats"] = {
+        "sequence": {
+            "source_modes": list(document.get("modes", [])),
+            "first_contact": first_contact,
+            "contacts": [seg.mode for seg in keep if seg.face is not None],
+            "knots_per_contact": chain.knots,
+            "model": config.model,
+            "friction_margin": margin,
+            "solve_time_s": elapsed,
+            "solver_status": status,
+            "goal_reached": goal_error == 0.0,
+            "goal_error_m": goal_error,
+        }
     }
     return SequenceSolution(SequenceStatus.SOLVED, new, elapsed, status, tuple(chain.knots))

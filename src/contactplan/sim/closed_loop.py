@@ -31,7 +31,6 @@ from typing import Callable
 
 import numpy as np
 
-from contactplan.errors import ContactPlanError
 from contactplan.pushing.problem import rotation
 from contactplan.pushing.reference import wrap_angle
 from contactplan.sim.mpc import FaceMPC, MPCConfig
@@ -236,56 +235,6 @@ def _off_goal(pose: np.ndarray, goal: np.ndarray, mpc: MPCConfig) -> bool:
     )
 
 
-class _Execution:
-    """The plan in execution: document, motion, controller and the time its plan started;
-    swapped when the rest of the plan is solved again or a new plan is made."""
-
-    def __init__(self, document: dict, origin_s: float, mpc: MPCConfig, mu: float | None) -> None:
-        self.document, self.origin_s = document, origin_s
-        self.motion = PlanMotion.from_document(document)
-        self.follower = PlanFollower(document, self.motion, mpc, mu)
-        self.resolved_after: set[int] = set()
-        self.last_solve_s = 0.0
-
-    def contacts_done(self, t: float) -> int | None:
-        """How many contact phases lie behind, when ``t`` falls in a free phase that follows a
-        contact and precedes another; else None."""
-        f = self.follower
-        index = f._phase(t - self.origin_s - f.delay_s)
-        cut = f.phases
-        if cut[index].face is not None or index == 0 or cut[index - 1].face is None:
-            return None
-        if not any(p.face is not None for p in cut[index + 1 :]):
-            return None
-        return sum(p.face is not None for p in cut[:index])
-
-    def in_contact(self, t: float, mpc: MPCConfig) -> tuple[int, float] | None:
-        """(index of the contact, fraction of it done) when ``t`` falls in a contact phase at
-        least ``mpc.resolve_period_s`` after its start or the last solve, with at least that
-        much of it left; else None."""
-        f = self.follower
-        t_plan = t - self.origin_s - f.delay_s
-        index = f._phase(t_plan)
-        phase = f.phases[index]
-        if phase.face is None or t_plan < 0 or t_plan > phase.t_end_s - mpc.resolve_period_s:
-            return None
-        if t_plan - max(phase.t_start_s, self.last_solve_s) < mpc.resolve_period_s:
-            return None
-        return sum(p.face is not None for p in f.phases[:index]), (t_plan - phase.t_start_s) / (phase.t_end_s - phase.t_start_s)
-
-
-def _resolve(execution: _Execution, pose, pusher, config: SimConfig, done: int, progress: float | None = None):
-    """The rest of the plan solved again from the measured state (:func:`resolve_sequence`)."""
-    from contactplan.pushing.sequence import SequenceConfig, SequenceStatus, resolve_sequence
-
-    execution.resolved_after.add(done)
-    execution.last_solve_s = float("inf")
-    solution = resolve_sequence(execution.document, config.reference or SequenceConfig(), pose, pusher, first_contact=done, progress=progress)
-    if solution.status is not SequenceStatus.SOLVED:
-        log.info("closed loop: solving the rest of the plan again after contact %d failed (%s)", done, solution.solver_status)
-    return solution
-
-
 def simulate_closed_loop(
     document: dict,
     config: SimConfig | None = None,
@@ -313,6 +262,8 @@ def simulate_closed_loop(
     Raises:
         InputError: the plan is malformed.
     """
+    from contactplan.sim.closed_run import ClosedLoopRun
+
     config, mpc = config or SimConfig(), mpc or MPCConfig()
     prepared = prepare(document, config)
     if not prepared.reachable:
@@ -321,87 +272,12 @@ def simulate_closed_loop(
     simulator, root = place(scene, prepared.motion, config)
     start = prepared.motion.p[0]
     scene.ramp.FixValue(root, np.array([start[0], start[1], 0.0, 0.0, 0.0]))
-    mu = config.friction_pusher
-    execution = _Execution(prepared.reference, config.hold_s, mpc, mu)
-    recorder = Recorder(scene, root, execution.motion, prepared.reference["slider"]["vertices"])
-    period = mpc.control_period_s
-    samples_per_period = max(1, int(round(period / config.sample_period_s)))
-    log.info("closed loop on the %s: %d phases, control every %.3f s, %.1f s of plan", config.robot, len(execution.follower.phases), period, execution.motion.t[-1])
-    stats = {"families": Counter(), "delays": 0.0, "replan_times": [], "replan_costs": [], "resolve_times": [], "resolve_failures": 0}
-    pending = None
-    state = {"t": 0.0}
-
-    def swap(new: _Execution) -> None:
-        nonlocal execution
-        stats["families"] += execution.follower.families
-        stats["delays"] += execution.follower.delay_s
-        execution = new
-        recorder.motion = new.motion
-
-    def run() -> None:
-        nonlocal pending
-        t, report_at = 0.0, 0.0
-        recorder.sample(0.0, -config.hold_s, execution.motion.p[0])
-        while True:
-            f = execution.follower
-            duration = execution.origin_s + execution.motion.t[-1] + f.delay_s + config.settle_s
-            if pending is not None and t >= pending[1] - 1e-9:
-                swap(_Execution(pending[0], pending[2], mpc, mu))
-                pending = None
-                continue
-            if t >= duration - 1e-9:
-                if replan is None or len(stats["replan_times"]) >= mpc.max_replans or not _off_goal(recorder.pose(), execution.motion.goal, mpc):
-                    break
-                try:
-                    new_document = replan(recorder.pose(), recorder.pusher_position())
-                except ContactPlanError as exc:
-                    log.warning("closed loop: planning again from the measured pose failed: %s", exc)
-                    break
-                stats["replan_times"].append(t)
-                stats["replan_costs"].append(float(new_document["cost"]))
-                swap(_Execution(new_document, t, mpc, mu))
-                log.info("closed loop: plan %d from the measured pose, %.1f s", len(stats["replan_times"]), execution.motion.t[-1])
-                continue
-            done = execution.contacts_done(t) if mpc.resolve_contacts and pending is None else None
-            inside = execution.in_contact(t, mpc) if mpc.resolve_in_contact and pending is None else None
-            if (done is not None and done not in execution.resolved_after) or inside is not None:
-                if inside is not None:
-                    done, progress = inside
-                else:
-                    progress = None
-                solution = _resolve(execution, recorder.pose(), recorder.pusher_position(), config, done, progress)
-                stats["resolve_times"].append(solution.solve_time_s)
-                if solution.document is not None:
-                    pending = (solution.document, t + mpc.solve_latency_s, t)
-                else:
-                    stats["resolve_failures"] += 1
-            desired = f.desired_state(t - execution.origin_s, recorder.pose(), recorder.pusher_position(), period)
-            start = desired[:2] - desired[2:] * period
-            scene.ramp.FixValue(root, np.array([start[0], start[1], desired[2], desired[3], t]))
-            for j in range(1, samples_per_period + 1):
-                now = t + period * j / samples_per_period
-                simulator.AdvanceTo(now)
-                recorder.sample(now, now - execution.origin_s - f.delay_s, start + desired[2:] * (now - t))
-            t += period
-            state["t"] = t
-            if t >= report_at:
-                log.info("  t = %.2f s of %.2f s", t, duration)
-                report_at += duration / 10
-
+    recorder = Recorder(scene, root, prepared.motion, prepared.reference["slider"]["vertices"])
+    loop = ClosedLoopRun(scene, simulator, root, recorder, prepared.reference, config, mpc, replan, PlanFollower)
+    log.info("closed loop on the %s: control every %.3f s, %.1f s of plan", config.robot, mpc.control_period_s, prepared.motion.t[-1])
     started = time.perf_counter()
-    run_recorded(scene, simulator, run, meshcat)
+    run_recorded(scene, simulator, loop.run, meshcat)
     result = recorder.result(config, time.perf_counter() - started, "closed_loop")
     result.reference = prepared.reference
-    stats["families"] += execution.follower.families
-    result.metrics.update(
-        reference=prepared.reference_status,
-        mpc_families=dict(stats["families"]),
-        contact_extension_s=stats["delays"] + execution.follower.delay_s,
-        resolves=len(stats["resolve_times"]) - stats["resolve_failures"],
-        resolve_failures=stats["resolve_failures"],
-        resolve_times_s=stats["resolve_times"],
-        replans=len(stats["replan_times"]),
-        replan_times_s=stats["replan_times"],
-        replan_costs=stats["replan_costs"],
-    )
+    result.metrics.update(reference=prepared.reference_status, **loop.metrics())
     return result

@@ -1,0 +1,180 @@
+"""The closed loop's run: the plan in execution, its re-solves, replans, and the control loop.
+
+:class:`ClosedLoopRun` steps the simulation one control period at a time: it swaps in a plan
+solved again from the measured state once its latency budget has passed, asks for such a
+solve after a contact that another follows and every ``resolve_period_s`` inside a contact,
+plans again at the end if a replanner is given and the slider is off the goal, and otherwise
+fixes the pusher command ramp the :class:`~contactplan.sim.closed_loop.PlanFollower` chooses.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import Counter
+
+import numpy as np
+
+from contactplan.errors import ContactPlanError
+from contactplan.pushing.reference import wrap_angle
+from contactplan.sim.mpc import MPCConfig
+from contactplan.sim.open_loop import PlanMotion
+from contactplan.sim.scene import SimConfig
+
+log = logging.getLogger(__name__)
+
+MAX_DURATION_FACTOR = 3.0
+"""A run stops at the latest after this many times the first plan's duration (plus 10 s)."""
+
+
+def _off_goal(pose: np.ndarray, goal: np.ndarray, mpc: MPCConfig) -> bool:
+    return (
+        float(np.linalg.norm(pose[:2] - goal[:2])) > mpc.replan_position_m
+        or abs(float(wrap_angle(pose[2] - goal[2]))) > mpc.replan_angle_rad
+    )
+
+
+class _Execution:
+    """The plan in execution: document, motion, controller and the time its plan started;
+    swapped when the rest of the plan is solved again or a new plan is made."""
+
+    def __init__(self, document: dict, origin_s: float, mpc: MPCConfig, mu: float | None, follower_type) -> None:
+        self.document, self.origin_s = document, origin_s
+        self.motion = PlanMotion.from_document(document)
+        self.follower = follower_type(document, self.motion, mpc, mu)
+        self.resolved_after: set[int] = set()
+        self.last_solve_s = 0.0
+
+    def contacts_done(self, t: float) -> int | None:
+        """How many contact phases lie behind, when ``t`` falls in a free phase that follows a
+        contact and precedes another; else None."""
+        f = self.follower
+        index = f._phase(t - self.origin_s - f.delay_s)
+        cut = f.phases
+        if cut[index].face is not None or index == 0 or cut[index - 1].face is None:
+            return None
+        if not any(p.face is not None for p in cut[index + 1 :]):
+            return None
+        return sum(p.face is not None for p in cut[:index])
+
+    def in_contact(self, t: float, mpc: MPCConfig) -> tuple[int, float] | None:
+        """(index of the contact, fraction of it done) when ``t`` falls in a contact phase at
+        least ``mpc.resolve_period_s`` after its start or the last solve, with at least that
+        much of it left; else None."""
+        f = self.follower
+        t_plan = t - self.origin_s - f.delay_s
+        index = f._phase(t_plan)
+        phase = f.phases[index]
+        if phase.face is None or t_plan < 0 or t_plan > phase.t_end_s - mpc.resolve_period_s:
+            return None
+        if t_plan - max(phase.t_start_s, self.last_solve_s) < mpc.resolve_period_s:
+            return None
+        return sum(p.face is not None for p in f.phases[:index]), (t_plan - phase.t_start_s) / (phase.t_end_s - phase.t_start_s)
+
+
+def _resolve(execution: _Execution, pose, pusher, config: SimConfig, done: int, progress: float | None = None):
+    """The rest of the plan solved again from the measured state (:func:`resolve_sequence`)."""
+    from contactplan.pushing.sequence import SequenceConfig, SequenceStatus, resolve_sequence
+
+    execution.resolved_after.add(done)
+    execution.last_solve_s = float("inf")
+    solution = resolve_sequence(execution.document, config.reference or SequenceConfig(), pose, pusher, first_contact=done, progress=progress)
+    if solution.status is not SequenceStatus.SOLVED:
+        log.info("closed loop: solving the rest of the plan again after contact %d failed (%s)", done, solution.solver_status)
+    return solution
+
+
+class ClosedLoopRun:
+    """One closed-loop execution (see module docstring); ``run()`` then ``metrics()``."""
+
+    def __init__(self, scene, simulator, root, recorder, reference: dict, config: SimConfig, mpc: MPCConfig, replan, follower_type) -> None:
+        self.scene, self.simulator, self.root, self.recorder = scene, simulator, root, recorder
+        self.config, self.mpc, self.replan, self.follower_type = config, mpc, replan, follower_type
+        self.execution = self._new(reference, config.hold_s)
+        self.pending = None
+        self.t = 0.0
+        self.limit_s = config.hold_s + MAX_DURATION_FACTOR * self.execution.motion.t[-1] + 10.0
+        self.stats = {"families": Counter(), "delays": 0.0, "replan_times": [], "replan_costs": [], "resolve_times": [], "resolve_failures": 0}
+
+    def _new(self, document: dict, origin_s: float) -> _Execution:
+        return _Execution(document, origin_s, self.mpc, self.config.friction_pusher, self.follower_type)
+
+    def _swap(self, new: _Execution) -> None:
+        self.stats["families"] += self.execution.follower.families
+        self.stats["delays"] += self.execution.follower.delay_s
+        self.execution = new
+        self.recorder.motion = new.motion
+
+    def _end_or_replan(self) -> bool:
+        """At the end of the plan: True to stop; else a new plan has been swapped in."""
+        pose = self.recorder.pose()
+        if self.replan is None or len(self.stats["replan_times"]) >= self.mpc.max_replans or not _off_goal(pose, self.execution.motion.goal, self.mpc):
+            return True
+        try:
+            document = self.replan(pose, self.recorder.pusher_position())
+        except ContactPlanError as exc:
+            log.warning("closed loop: planning again from the measured pose failed: %s", exc)
+            return True
+        self.stats["replan_times"].append(self.t)
+        self.stats["replan_costs"].append(float(document["cost"]))
+        self._swap(self._new(document, self.t))
+        log.info("closed loop: plan %d from the measured pose, %.1f s", len(self.stats["replan_times"]), self.execution.motion.t[-1])
+        return False
+
+    def _maybe_resolve(self) -> None:
+        if self.pending is not None:
+            return
+        e, mpc = self.execution, self.mpc
+        done = e.contacts_done(self.t) if mpc.resolve_contacts else None
+        inside = e.in_contact(self.t, mpc) if mpc.resolve_in_contact else None
+        if inside is None and (done is None or done in e.resolved_after):
+            return
+        done, progress = inside if inside is not None else (done, None)
+        solution = _resolve(e, self.recorder.pose(), self.recorder.pusher_position(), self.config, done, progress)
+        self.stats["resolve_times"].append(solution.solve_time_s)
+        if solution.document is None:
+            self.stats["resolve_failures"] += 1
+        else:
+            self.pending = (solution.document, self.t + mpc.solve_latency_s, self.t)
+
+    def _control(self) -> None:
+        """One control period: the follower's command as a ramp, the simulation advanced, samples recorded."""
+        e, period = self.execution, self.mpc.control_period_s
+        f = e.follower
+        desired = f.desired_state(self.t - e.origin_s, self.recorder.pose(), self.recorder.pusher_position(), period)
+        start = desired[:2] - desired[2:] * period
+        self.scene.ramp.FixValue(self.root, np.array([start[0], start[1], desired[2], desired[3], self.t]))
+        samples = max(1, int(round(period / self.config.sample_period_s)))
+        for j in range(1, samples + 1):
+            now = self.t + period * j / samples
+            self.simulator.AdvanceTo(now)
+            self.recorder.sample(now, now - e.origin_s - f.delay_s, start + desired[2:] * (now - self.t))
+        self.t += period
+
+    def run(self) -> None:
+        self.recorder.sample(0.0, -self.config.hold_s, self.execution.motion.p[0])
+        while self.t < self.limit_s:
+            e = self.execution
+            if self.pending is not None and self.t >= self.pending[1] - 1e-9:
+                self._swap(self._new(self.pending[0], self.pending[2]))
+                self.pending = None
+                continue
+            if self.t >= e.origin_s + e.motion.t[-1] + e.follower.delay_s + self.config.settle_s - 1e-9:
+                if self._end_or_replan():
+                    return
+                continue
+            self._maybe_resolve()
+            self._control()
+        log.warning("closed loop: stopped at the time limit, %.1f s", self.limit_s)
+
+    def metrics(self) -> dict:
+        s = self.stats
+        return {
+            "mpc_families": dict(s["families"] + self.execution.follower.families),
+            "contact_extension_s": s["delays"] + self.execution.follower.delay_s,
+            "resolves": len(s["resolve_times"]) - s["resolve_failures"],
+            "resolve_failures": s["resolve_failures"],
+            "resolve_times_s": s["resolve_times"],
+            "replans": len(s["replan_times"]),
+            "replan_times_s": s["replan_times"],
+            "replan_costs": s["replan_costs"],
+        }
