@@ -10,7 +10,8 @@ V ∝ ∇H(w), H the limit surface's gauge (H = 1 on the surface).
   the exact limit surface of the slider's parts under uniform pressure (Zhou, Bowers and
   Mason's convex polynomial force–motion model): for sampled twists V_i the exact friction
   wrench w_i = ∫ (v + ω × r)/‖v + ω × r‖ dA / A (by quadrature on a grid) is computed, and
-  the coefficients solve, in least squares, H(w_i) = 1 and ∇H(w_i) = λ_i V_i/‖V_i‖ (λ_i free).
+  the coefficients solve, in least squares, H(w_i) = 1 and (I − V̂_i V̂_iᵀ) ∇H(w_i) = 0 (the
+  gradient along the twist).
   On the shipped sliders, over the wrenches a pusher on a face can apply, its twist
   directions are 3–6 times closer to the exact ones than the ellipsoid's (box: 0.7° against
   4.7° in mean; T: 1.9° against 5.5°; benchmarks/RESULTS.md, simulation study).
@@ -151,16 +152,15 @@ def _fit(parts_key: tuple, rho: float, samples: int, seed: int) -> QuarticSurfac
     twists = rng.normal(size=(samples, 3))
     twists /= np.linalg.norm(twists, axis=1, keepdims=True)
     wrenches = np.array([exact_wrench(points, v, rho) for v in twists])
+    # H(w_i) = 1, and ∇H(w_i) ∥ V_i written as (I − V_i V_iᵀ) ∇H(w_i) = 0 (linear in c).
     m = len(EXPONENTS)
-    rows = np.zeros((4 * samples, m + samples))
+    rows = np.zeros((4 * samples, m))
     rhs = np.zeros(4 * samples)
     weight = 0.3
     for i, (w, v) in enumerate(zip(wrenches, twists)):
-        rows[4 * i, :m] = _monomials(w)
+        rows[4 * i] = _monomials(w)
         rhs[4 * i] = 1.0
-        g = _monomial_gradients(w)
-        rows[4 * i + 1 : 4 * i + 4, :m] = weight * g
-        rows[4 * i + 1 : 4 * i + 4, m + i] = -weight * v
+        rows[4 * i + 1 : 4 * i + 4] = weight * (np.eye(3) - np.outer(v, v)) @ _monomial_gradients(w)
     solution = np.linalg.lstsq(rows, rhs, rcond=None)[0]
     surface = QuarticSurface(tuple(float(c) for c in solution[:m]), (0.0, 0.0))
     angles = []

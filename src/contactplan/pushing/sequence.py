@@ -366,27 +366,37 @@ def _free_values(chain: _Chain, values: dict, run: list[Segment], before: str | 
     return {"p": pose[:2] / rho, "c": np.array([math.cos(pose[2])]), "s": np.array([math.sin(pose[2])]), "q": path / rho}
 
 
-def _chains(document: dict, config: SequenceConfig, keep: list[Segment], start_pose, pusher, progress) -> list:
-    """(margin, problem, chain) for the friction margin and each larger fallback one."""
+def _chains(document: dict, config: SequenceConfig, keep: list[Segment], start_pose, pusher, progress):
+    """(margin, problem, chain) for the friction margin and each larger fallback one, built when
+    asked for (the first at once, so that an invalid start raises here)."""
     radius = float(document["pusher_radius"])
     p_SP = rotation(start_pose[2]).T @ (pusher - start_pose[:2])
     pusher = start_pose[:2] + rotation(start_pose[2]) @ clear_of(document["slider"]["parts"], p_SP, radius + config.pusher_clearance_m)
-    chains = []
-    for margin in (config.friction_margin, *[m for m in config.fallback_margins if m > config.friction_margin]):
+
+    def build(margin: float):
         settings = replace(config, friction_margin=margin)
         problem = _problem(document, settings, start_pose, pusher)
-        chains.append((margin, problem, _Chain(problem, document, keep, settings, progress)))
-    return chains
+        return margin, problem, _Chain(problem, document, keep, settings, progress)
+
+    first = build(config.friction_margin)
+
+    def chains():
+        yield first
+        for margin in config.fallback_margins:
+            if margin > config.friction_margin:
+                yield build(margin)
+
+    return first, chains()
 
 
-def _solve(chains: list, document: dict, config: SequenceConfig):
+def _solve(first, chains, document: dict, config: SequenceConfig):
     """Solve the chains in turn until one reaches the goal; else the first with the goal soft.
     Returns (margin, problem, chain, values or None, status, cost, goal error in m)."""
     for margin, problem, chain in chains:
         values, status, cost = chain.solve()
         if values is not None:
             return margin, problem, chain, values, status, cost, 0.0
-    margin, problem, chain = chains[0]
+    margin, problem, chain = first
     if config.goal_weight <= 0:
         return margin, problem, chain, None, status, cost, math.inf
     values, status, cost = chain.solve(soft_goal=True)
@@ -465,10 +475,13 @@ def resolve_sequence(
     begin = contact_segments[first_contact - 1] + 1 if first_contact > 0 else 0
     keep = segs[contact_segments[first_contact] if progress is not None else begin :]
     try:
-        chains = _chains(document, config, keep, start_pose, pusher, progress)
+        first, chains = _chains(document, config, keep, start_pose, pusher, progress)
     except (InputError, ContactPlanError) as exc:
         return SequenceSolution(SequenceStatus.INVALID_START, None, time.perf_counter() - started, str(exc))
-    margin, problem, chain, values, status, cost, goal_error = _solve(chains, document, config)
+    try:
+        margin, problem, chain, values, status, cost, goal_error = _solve(first, chains, document, config)
+    except (InputError, ContactPlanError) as exc:  # a fallback problem refused the state
+        return SequenceSolution(SequenceStatus.FAILED, None, time.perf_counter() - started, str(exc), tuple(first[2].knots))
     elapsed = time.perf_counter() - started
     if values is None:
         log.info("fixed-sequence solve from contact %d failed: %s (%.2f s)", first_contact, status, elapsed)

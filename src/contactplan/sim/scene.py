@@ -45,8 +45,9 @@ class SimConfig:
     """Parameters of the simulation (SI units in the names).
 
     Attributes:
-        robot: ``"iiwa"`` (default: the arm of the pushing paper's hardware) or ``"finger"``
-            (an actuated cylinder, about three times faster to simulate).
+        robot: ``"finger"`` (default here: an actuated cylinder, about three times faster to
+            simulate, what batch users such as the dataset generator want) or ``"iiwa"``, the
+            arm of the pushing paper's hardware (the default of ``contactplan simulate``).
         time_step_s: period of the discrete MultibodyPlant (SAP contact solver).
         slider_height_m: extrusion height of the slider polygon.
         hydroelastic_modulus_pa: hydroelastic modulus of the compliant slider.
@@ -81,7 +82,7 @@ class SimConfig:
         iiwa: placement and control of the arm (``robot="iiwa"``).
     """
 
-    robot: str = "iiwa"
+    robot: str = "finger"
     time_step_s: float = 1e-3
     slider_height_m: float = 0.05
     hydroelastic_modulus_pa: float = 1e6
