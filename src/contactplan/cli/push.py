@@ -6,15 +6,15 @@ import json
 import logging
 from pathlib import Path
 
+from contactplan import logs, outputs
 from contactplan.cli.args import numbers
+from contactplan.cli.output import media_written, open_output, percent
 from contactplan.errors import InputError
 
-log = logging.getLogger("contactplan")
+log = logging.getLogger("contactplan.cli")
 
 
 def add_parser(sub) -> None:
-    from contactplan.pushing.config import LOCALIZABLE
-
     p = sub.add_parser("push", help="plan a planar push (GCS over contact modes)")
     what = p.add_mutually_exclusive_group(required=True)
     what.add_argument("--slider", help="shipped slider: box, sugar_box, triangle, convex_4, convex_5, tee")
@@ -27,7 +27,6 @@ def add_parser(sub) -> None:
     p.add_argument("--out", type=Path, required=True, help="output directory")
     p.add_argument("--solver", default="clarabel", choices=["clarabel", "scs", "csdp", "mosek"])
     p.add_argument("--paths", type=int, default=None, help="candidate paths to round (default 5)")
-    p.add_argument("--layout", choices=["tree", "layered", "exits", "regions"], default=None, help="graph layout (default tree)")
     p.add_argument(
         "--max-contacts", type=int, default=None, help="face contacts a plan may make (default: 3, or 2 for sliders with many faces)"
     )
@@ -51,73 +50,76 @@ def add_parser(sub) -> None:
         help="link consecutive modes by the mean slider pose only, not its second moments (looser, faster)",
     )
     p.add_argument(
-        "--localize", nargs="+", choices=LOCALIZABLE + ("none",), default=None, metavar="VARIABLE",
-        help="tighten the face modes' SDP with the localizing matrices of these bounded variables "
-        "(contact_point, normal_force; tighter bounds, 3-7x the solve time of a localized graph; 'none': never; "
-        "default: the contact point where the tree is relaxed in branches)",
-    )
-    p.add_argument(
-        "--localize-all", action="store_true",
-        help="localize every branch up front instead of only those holding the least bound (the same bound, slower)",
+        "--localize", choices=("lazily", "all", "none"), default=None,
+        help="tighten the face modes' SDP with the localizing matrices of the contact point: 'lazily' (default) "
+        "in the branches holding the least bound, 'all' in every branch up front (the same bound, slower), 'none'",
     )
     p.add_argument(
         "--branch-depth", type=int, default=None, metavar="N",
         help="relax the tree as one graph per sequence of its first N contacts (default 2; 0: the whole tree at once, slower and looser)",
     )
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the animation")
-    p.add_argument("--workers", type=int, default=1, help="batch: parallel worker processes")
+    p.add_argument("--workers", type=int, default=1, help="batch: instances planned at the same time")
+    p.add_argument("--sliders", default=None, metavar="NAMES", help="batch: only the instances of these sliders (comma-separated)")
+    p.add_argument("--limit", type=int, default=None, metavar="N", help="batch: at most N instances per slider")
+
+
+def _given(**values) -> dict:
+    return {name: value for name, value in values.items() if value is not None}
 
 
 def push_config(args):
+    from dataclasses import replace
+
     from contactplan.pushing.config import PushingConfig
     from contactplan.relax.relaxation import RelaxationOptions
     from contactplan.relax.solvers import SolverChoice
 
-    kwargs = {"solver": SolverChoice(args.solver)}
-    if args.paths is not None:
-        kwargs["num_paths"] = args.paths
-    if args.layout is not None:
-        kwargs["graph_layout"] = args.layout
-    if args.max_contacts is not None:
-        kwargs["max_contacts"] = args.max_contacts
-    if args.improve is not None:
-        kwargs["improvement_rounds"] = args.improve
-    if args.refine_gap is not None:
-        kwargs["refine_gap"] = None if args.refine_gap < 0 else args.refine_gap
-    if args.path_bound is not None:
-        kwargs["path_bound_max_paths"] = args.path_bound
-    if args.dense:
-        kwargs["relaxation"] = RelaxationOptions(sparsity="dense")
-    if args.no_pose_moments:
-        kwargs["pose_moments"] = False
-    if args.localize:
-        kwargs["localize"] = () if args.localize == ["none"] else tuple(args.localize)
-    if args.branch_depth is not None:
-        kwargs["branch_depth"] = args.branch_depth
-    if args.localize_all:
-        kwargs["localize_lazily"] = False
-    return PushingConfig(**kwargs)
+    config = PushingConfig(solver=SolverChoice(args.solver))
+    stages = {
+        "model": _given(max_contacts=args.max_contacts),
+        "build": _given(
+            branch_depth=args.branch_depth,
+            localize=args.localize,
+            relaxation=RelaxationOptions(sparsity="dense") if args.dense else None,
+            pose_moments=False if args.no_pose_moments else None,
+        ),
+        "round": _given(num_paths=args.paths, improvement_rounds=args.improve),
+        "refine": {} if args.refine_gap is None else {"gap": None if args.refine_gap < 0 else args.refine_gap},
+        "certify": _given(path_bound_max_paths=args.path_bound),
+    }
+    for stage, values in stages.items():
+        if values:
+            config = replace(config, **{stage: replace(getattr(config, stage), **values)})
+    return config
 
 
-def run(args) -> int:
-    config = push_config(args)
-    if args.instances is not None:
-        from contactplan.batch import run_batch
+PLAN_FILES = ("plan.json", "plan.png", "plan.gif", "plan.mp4")
 
-        entries = run_batch(args.instances, args.out, config, args.workers, not args.no_media)
-        solved = sum(e["success"] for e in entries)
-        log.info("%d of %d instances planned; summary in %s", solved, len(entries), args.out / "summary.json")
-        return 0 if solved == len(entries) else 1
 
+def _run_batch(args, config) -> int:
+    from contactplan.batch import run_batch
+
+    if args.workers < 1 or (args.limit is not None and args.limit < 1):
+        raise InputError(f"--workers and --limit must be integers ≥ 1; got {args.workers} and {args.limit}.")
+    out = open_output(args.out, args, ("summary.json",))
+    sliders = [name for name in args.sliders.split(",") if name] if args.sliders else None
+    logs.stage(log, "planning the instances of %s with %d worker(s); log: %s", args.instances, args.workers, logs.current_log_file())
+    entries = run_batch(args.instances, out, config, args.workers, not args.no_media, sliders, args.limit, logs.show_progress())
+    solved = sum(e["success"] for e in entries)
+    logs.stage(log, "%d of %d instances planned; summary in %s", solved, len(entries), out / "summary.json")
+    return 0 if solved == len(entries) else 1
+
+
+def _problem(args, config):
     from contactplan.pushing.geometry import load_slider_file, standard_slider
-    from contactplan.isolation import plan_in_child
     from contactplan.pushing.problem import PushingProblem
 
     if args.start is None:
         raise InputError("--start X,Y,THETA is required unless --instances is given.")
     slider = standard_slider(args.slider) if args.slider else load_slider_file(args.vertices)
     pusher_start = numbers(args.pusher_start, 2, "--pusher-start")
-    problem = PushingProblem(
+    return PushingProblem(
         slider,
         numbers(args.start, 3, "--start"),
         numbers(args.goal, 3, "--goal"),
@@ -125,18 +127,29 @@ def run(args) -> int:
         numbers(args.pusher_goal, 2, "--pusher-goal") if args.pusher_goal else pusher_start,
         config,
     )
+
+
+def run(args) -> int:
+    config = push_config(args)
+    if args.instances is not None:
+        return _run_batch(args, config)
+    from contactplan.isolation import plan_in_child
+
+    problem = _problem(args, config)
+    out = open_output(args.out, args, PLAN_FILES[:1] if args.no_media else PLAN_FILES)
+    logs.stage(log, "planning a push of %r; log: %s", problem.slider.name, logs.current_log_file())
     plan = plan_in_child(problem)
-    path = plan.save(args.out / "plan.json")
-    log.info("wrote %s", path)
+    path = outputs.write_json(out / "plan.json", plan.document)
+    logs.stage(log, "plan: cost %.4g, lower bound %.4g, gap %s, %d contact(s) -> %s", plan.cost, plan.lower_bound,
+               percent(plan.gap), sum(m.startswith("face") for m in plan.modes), path)
     if not args.no_media:
         from contactplan.viz.pushing import write_media
 
-        for kind, media in write_media(plan.document, args.out).items():
-            log.info("wrote %s (%s)", media, kind)
+        media_written(log, lambda: write_media(plan.document, out, progress=logs.show_progress()))
     print(
         json.dumps(
             {"plan": str(path), "lower_bound": plan.lower_bound, "cost": plan.cost, "gap": plan.gap,
-             "modes": [m for m in plan.modes if m.startswith("face")], "times": plan.stats["times"]}
+             "modes": plan.modes, "times": plan.stats["times"]}
         )
     )
     return 0

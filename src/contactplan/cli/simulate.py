@@ -1,22 +1,24 @@
 """``contactplan simulate``: execute a pushing plan in Drake, on the iiwa or the finger robot.
 
-Writes ``DIR/sim.json`` (format ``contactplan.sim/1``), ``DIR/sim.png`` (planned and simulated
+The plan must pass the independent checker first (a plan that does not is bad input, exit 2,
+naming its first violation); the output folder is checked before simulating. Writes
+``DIR/sim.json`` (format ``contactplan.sim/1``), ``DIR/sim.png`` (planned and simulated
 slider, deviation against time) and ``DIR/sim.html`` (a self-contained Meshcat recording of
-the run). Exit codes: 0 when the simulation ran, whatever its outcome (an unreachable plan
-included: ``reachable`` is false in the summary); 2 on bad input (a file that is not a plan,
-or a plan the checker refuses, named by its first violation); 1 on an internal failure.
+the run). Exit code 0 when the simulation ran, whatever its outcome (an unreachable plan
+included: ``reachable`` is false in the summary).
 """
 
 from __future__ import annotations
 
-import json
 import logging
-import sys
+import math
 from pathlib import Path
 
+from contactplan import logs, outputs
+from contactplan.cli.output import open_output
 from contactplan.errors import InputError
 
-log = logging.getLogger("contactplan")
+log = logging.getLogger("contactplan.cli")
 
 
 def add_parser(sub) -> None:
@@ -53,56 +55,68 @@ def _config(args):
     return SimConfig(**options)
 
 
-def _checked_plan(path: Path):
-    from contactplan.pushing.checker import check_plan
-    from contactplan.pushing.plan import Plan
+def checked_pushing_plan(path: Path) -> dict:
+    """The pushing plan in ``path``, which passes the checker.
 
-    plan = Plan.load(path)
-    violations = check_plan(plan.document)
+    Raises:
+        InputError: not a pushing plan file, or a plan with violations (the first is named).
+    """
+    from contactplan.cli.check import PUSHING_FORMAT, describe, load_plan, violations_of
+
+    document = load_plan(path)
+    if document["format"] != PUSHING_FORMAT:
+        raise InputError(f"{str(path)!r} is a {document['format']} file; simulate executes {PUSHING_FORMAT} plans.")
+    violations = violations_of(document)
     if violations:
-        first = violations[0]
-        where = "" if first.knot is None else f" at knot {first.knot}"
-        raise InputError(f"{str(path)!r} is not a valid plan ({len(violations)} violation(s)); first: {first.check}{where}: {first.message}")
-    return plan
+        raise InputError(
+            f"{str(path)!r} fails the checker ({len(violations)} violation(s), the first {describe(violations[0])}); "
+            f"not simulating it (contactplan check lists them all)."
+        )
+    return document
 
 
 def run(args) -> int:
-    from contactplan.sim import MPCConfig, simulate_closed_loop, simulate_plan
+    import json
 
     if args.replan < 0 or (args.replan and not args.closed_loop):
         raise InputError(f"--replan N needs --closed-loop and N ≥ 0; got {args.replan}.")
-    plan = _checked_plan(args.plan)
+    document = checked_pushing_plan(args.plan)
     config = _config(args)
+    files = ("sim.json",) if args.no_media else ("sim.json", "sim.png", "sim.html")
+    out = open_output(args.out if args.out is not None else args.plan.parent, args, files,
+                      option="--out" if args.out is not None else "the plan's folder")
+    from contactplan.sim import MPCConfig, simulate_closed_loop, simulate_plan
+
     meshcat = None
     if args.meshcat or not args.no_media:
         from pydrake.geometry import Meshcat
 
         meshcat = Meshcat()
         if args.meshcat:
-            print(f"meshcat: {meshcat.web_url()}", file=sys.stderr, flush=True)
-    try:
-        if args.closed_loop:
-            from contactplan.sim.replan import replanner
+            logs.stage(log, "meshcat: %s", meshcat.web_url())
+    how = f"closed loop (hybrid MPC{f', up to {args.replan} new plan(s)' if args.replan else ''})" if args.closed_loop else "open loop"
+    logs.stage(log, "simulating %s on the %s in Drake, %s", args.plan, args.robot, how)
+    if args.closed_loop:
+        from contactplan.sim.replan import replanner
 
-            replan = replanner(plan.document) if args.replan else None
-            simulation = simulate_closed_loop(plan.document, config, MPCConfig(max_replans=args.replan), replan, meshcat=meshcat)
-        else:
-            simulation = simulate_plan(plan.document, config, meshcat=meshcat)
-    except InputError:
-        raise
-    except Exception as exc:  # an internal failure: one line and exit code 1, not a traceback
-        log.debug("simulation failed", exc_info=True)
-        print(f"contactplan: simulation failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 1
-    out = args.out if args.out is not None else args.plan.parent
-    out.mkdir(parents=True, exist_ok=True)
-    document = simulation.to_json()
-    (out / "sim.json").write_text(json.dumps(document))
-    log.info("wrote %s", out / "sim.json")
+        replan = replanner(document) if args.replan else None
+        simulation = simulate_closed_loop(document, config, MPCConfig(max_replans=args.replan), replan, meshcat=meshcat)
+    else:
+        simulation = simulate_plan(document, config, meshcat=meshcat)
+    result = simulation.to_json()
+    path = outputs.write_json(out / "sim.json", result, indent=None)
+    metrics = simulation.metrics
+    if metrics.get("reachable", True):
+        logs.stage(log, "final error %.1f mm, %.2f deg from the goal -> %s", 1e3 * metrics["final_position_error_m"],
+                   math.degrees(metrics["final_angle_error_rad"]), path)
+    else:
+        logs.stage(log, "the plan leaves the arm's reach (nothing executed) -> %s", path)
     if not args.no_media:
         from contactplan.viz.simulation import plot_simulation, write_recording
 
-        plot_simulation(simulation.reference or plan.document, document, out / "sim.png")
+        with outputs.atomic_path(out / "sim.png") as temporary:
+            plot_simulation(simulation.reference or document, result, temporary)
         write_recording(meshcat, out / "sim.html")
-    print(json.dumps({"simulation": str(out / "sim.json"), **simulation.metrics}))
+        logs.stage(log, "wrote %s and %s", out / "sim.png", out / "sim.html")
+    print(json.dumps({"simulation": str(path), **metrics}))
     return 0

@@ -143,7 +143,7 @@ def execute(request: tuple[EpisodeTask, EpisodeOptions, int]) -> EpisodeResult:
     from contactplan.datagen.spec import PLANNERS
 
     threads = spec.planner_threads
-    config = PushingConfig(physics=task.physics(), relaxation_threads=threads, rounding_threads=threads, **PLANNERS[spec.planner])
+    config = PushingConfig(physics=task.physics(), threads=threads, **PLANNERS[spec.planner])
     if attempt > 0 and config.solver.name == "clarabel":
         config = with_iterative_refinement(config)
     slider = task.slider()
@@ -201,17 +201,17 @@ def run_episode(task: EpisodeTask, options: EpisodeOptions, retries: int = 1, wo
     """``work((task, options, attempt))`` (by default :func:`execute`; a picklable
     module-level function) in a child interpreter, started again (at most ``retries``
     times) when it dies; a result with status ``CRASHED`` if it died every time."""
-    from contactplan.isolation import run_in_child
+    from contactplan.isolation import ChildBug, ChildDied, run_in_child
 
     started = time.perf_counter()
     for attempt in range(retries + 1):
-        outcome = run_in_child(work, (task, options, attempt))
-        if outcome is None:
+        try:
+            value = run_in_child(work, (task, options, attempt)).value
+        except ChildDied:
             log.warning("episode %d: its process died (attempt %d of %d)", task.episode_id, attempt + 1, retries + 1)
             continue
-        kind, value = outcome
-        if kind == "plan":
-            return replace(value, attempts=attempt + 1)
-        message = str(value) if kind == "error" else str(value).strip().splitlines()[-1]
-        return EpisodeResult(task, EpisodeStatus.INTERNAL_ERROR, message, attempts=attempt + 1, times={"wall": time.perf_counter() - started})
+        except (ChildBug, ContactPlanError) as exc:
+            message = exc.trace.strip().splitlines()[-1] if isinstance(exc, ChildBug) else str(exc)
+            return EpisodeResult(task, EpisodeStatus.INTERNAL_ERROR, message, attempts=attempt + 1, times={"wall": time.perf_counter() - started})
+        return replace(value, attempts=attempt + 1)
     return EpisodeResult(task, EpisodeStatus.CRASHED, f"the episode's process died {retries + 1} time(s)", attempts=retries + 1, times={"wall": time.perf_counter() - started})

@@ -114,7 +114,7 @@ def draw_task(spec: DatasetSpec, episode_id: int) -> EpisodeTask:
     mass_kg = _uniform(rng, r.mass_kg, nominal.mass_kg)
     scale = _uniform(rng, r.scale, 1.0)
     slider = scaled_slider(name, scale)
-    pose = _start_pose(rng, slider, r, PushingConfig().workspace_m, nominal.pusher_radius_m)
+    pose = _start_pose(rng, slider, r, PushingConfig().model.workspace_m, nominal.pusher_radius_m)
     offset = tuple(float(rng.uniform(-m, m)) if m > 0 else 0.0 for m in r.start_offset)
     return EpisodeTask(
         episode_id=int(episode_id),

@@ -24,12 +24,18 @@ Validation happens here, before any program is built: every error is an
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field, fields, replace
-from typing import Any, Literal, Mapping
+from dataclasses import dataclass, field, fields, replace
+from typing import Literal
 
-from contactplan.errors import InputError
+from contactplan.implicit.link import LinkFinger
+from contactplan.implicit.validation import choice as _choice
+from contactplan.implicit.validation import fail as _fail
+from contactplan.implicit.validation import finite as _finite
+from contactplan.implicit.validation import non_negative as _non_negative
+from contactplan.implicit.validation import positive as _positive
+from contactplan.implicit.validation import vector as _vector
 
-Motion = Literal["planar", "slide_x"]
+Motion = Literal["planar", "translate", "slide_x"]
 FaceName = Literal["left", "right", "bottom", "top"]
 
 FACE_NORMALS: dict[str, tuple[float, float]] = {
@@ -57,50 +63,6 @@ CORNERS = ("bottom_left", "bottom_right", "top_right", "top_left")
 STANDARD_GRAVITY = 9.81
 
 
-def _fail(owner: str, name: str, value: Any, requirement: str) -> InputError:
-    return InputError(f"{owner}.{name} must be {requirement}; got {value!r}.")
-
-
-def _finite(owner: str, name: str, value: Any) -> float:
-    try:
-        number = float(value)
-    except (TypeError, ValueError):
-        raise _fail(owner, name, value, "a finite number") from None
-    if not math.isfinite(number):
-        raise _fail(owner, name, value, "a finite number")
-    return number
-
-
-def _positive(owner: str, name: str, value: Any) -> float:
-    number = _finite(owner, name, value)
-    if number <= 0.0:
-        raise _fail(owner, name, value, "positive")
-    return number
-
-
-def _non_negative(owner: str, name: str, value: Any) -> float:
-    number = _finite(owner, name, value)
-    if number < 0.0:
-        raise _fail(owner, name, value, "non-negative")
-    return number
-
-
-def _vector(owner: str, name: str, value: Any, size: int) -> tuple[float, ...]:
-    try:
-        items = tuple(value)
-    except TypeError:
-        raise _fail(owner, name, value, f"a sequence of {size} finite numbers") from None
-    if len(items) != size:
-        raise _fail(owner, name, value, f"a sequence of {size} finite numbers")
-    return tuple(_finite(owner, f"{name}[{i}]", v) for i, v in enumerate(items))
-
-
-def _choice(owner: str, name: str, value: Any, allowed: tuple[str, ...]) -> str:
-    if value not in allowed:
-        raise _fail(owner, name, value, "one of " + ", ".join(repr(a) for a in allowed))
-    return value
-
-
 @dataclass(frozen=True)
 class Box:
     """A rigid rectangular box moving in the vertical plane.
@@ -111,9 +73,15 @@ class Box:
         height: extent along the body y axis, m.
         mass: kg; its weight m·g acts at the centre.
         pose: initial (x, y, θ) of the centre in W, m and rad.
-        motion: ``"planar"`` (x, y, θ free) or ``"slide_x"`` (only x free: y and θ are
+        motion: ``"planar"`` (x, y, θ free), ``"translate"`` (x, y free, θ held at its
+            initial value, force and torque balance enforced: the planar problem restricted
+            to plans that do not turn the box) or ``"slide_x"`` (only x free: y and θ are
             held at their initial values, force balance is still enforced along x and y,
             the torque is taken by the guide).
+        heading_range: optional (θ_min, θ_max), rad: a constraint of the task, the box's
+            heading stays inside it at every knot (e.g. "push without tipping"). It
+            restricts the problem, so a lower bound certified with it holds for the plans
+            that respect it; ``None`` (default) leaves the heading free.
     """
 
     name: str
@@ -122,6 +90,7 @@ class Box:
     mass: float
     pose: tuple[float, float, float]
     motion: Motion = "planar"
+    heading_range: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         owner = f"Box {self.name!r}"
@@ -131,7 +100,13 @@ class Box:
         object.__setattr__(self, "height", _positive(owner, "height", self.height))
         object.__setattr__(self, "mass", _positive(owner, "mass", self.mass))
         object.__setattr__(self, "pose", _vector(owner, "pose", self.pose, 3))
-        _choice(owner, "motion", self.motion, ("planar", "slide_x"))
+        _choice(owner, "motion", self.motion, ("planar", "translate", "slide_x"))
+        if self.heading_range is not None:
+            lo, hi = _vector(owner, "heading_range", self.heading_range, 2)
+            if not lo <= self.pose[2] <= hi:
+                raise _fail(owner, "heading_range", self.heading_range,
+                            f"(θ_min, θ_max) with θ_min ≤ θ_start = {self.pose[2]:g} ≤ θ_max")
+            object.__setattr__(self, "heading_range", (lo, hi))
 
     def point(self, name_or_xy: str | tuple[float, float]) -> tuple[float, float]:
         """Body-frame coordinates r_B of a named boundary point or of explicit coordinates."""
@@ -317,7 +292,7 @@ class Task:
 
     name: str
     bodies: tuple[Box, ...]
-    fingers: tuple[Finger, ...]
+    fingers: tuple[Finger | LinkFinger, ...]
     contacts: tuple[FingerContact | TableContact, ...]
     body_targets: tuple[BodyTarget, ...] = ()
     finger_targets: tuple[FingerTarget, ...] = ()
@@ -438,12 +413,16 @@ class Task:
                 raise _fail(owner, f"body_targets[{body.name}].x", target.x, f"inside the workspace [{x_min}, {x_max}]")
             if target.y is not None and not 0.0 <= target.y <= y_max:
                 raise _fail(owner, f"body_targets[{body.name}].y", target.y, f"inside the workspace [0, {y_max}]")
-            if body.motion == "slide_x":
-                for name, start in (("y", y0), ("theta", theta0)):
+            if body.motion != "planar":
+                for name, start in ((("y", y0),) if body.motion == "slide_x" else ()) + (("theta", theta0),):
                     value = getattr(target, name)
                     if value is not None and not math.isclose(value, start, abs_tol=1e-12):
                         raise _fail(owner, f"body_targets[{body.name}].{name}", value,
-                                    f"its start value {start} (the body only slides along x)")
+                                    f"its start value {start} (the body's motion is {body.motion!r})")
+            if target.theta is not None and body.heading_range is not None and not (
+                    body.heading_range[0] <= target.theta <= body.heading_range[1]):
+                raise _fail(owner, f"body_targets[{body.name}].theta", target.theta,
+                            f"inside the box's heading_range {body.heading_range}")
             if target.theta is not None and target.y is not None:
                 lowest = min(target.y + math.sin(target.theta) * cx + math.cos(target.theta) * cy
                              for cx, cy in body.corners())
@@ -490,7 +469,7 @@ class Task:
     def body(self, name: str) -> Box:
         return next(b for b in self.bodies if b.name == name)
 
-    def finger(self, name: str) -> Finger:
+    def finger(self, name: str) -> Finger | LinkFinger:
         return next(f for f in self.fingers if f.name == name)
 
     def with_horizon(self, horizon: int) -> "Task":
@@ -508,52 +487,3 @@ def finger_slab_coordinates(
     bx, by = c * dx + s * dy, -s * dx + c * dy
     nx, ny = FACE_NORMALS[face]
     return nx * bx + ny * by - body.face_offset(face), ny * bx - nx * by
-
-
-def task_to_dict(task: Task) -> dict[str, Any]:
-    """A JSON-ready description of ``task`` (inverse of :func:`task_from_dict`)."""
-    data = asdict(task)
-    data["contacts"] = [
-        {"type": "finger", **asdict(c)} if isinstance(c, FingerContact) else {"type": "table", **asdict(c)}
-        for c in task.contacts
-    ]
-    return data
-
-
-def task_from_dict(data: Mapping[str, Any]) -> Task:
-    """Build and validate a :class:`Task` from a (JSON) mapping.
-
-    Raises:
-        InputError: unknown or missing keys, or any invalid value.
-    """
-    if not isinstance(data, Mapping):
-        raise InputError(f"a task description must be a JSON object; got {type(data).__name__}.")
-
-    def build(cls, item: Any, where: str):
-        if not isinstance(item, Mapping):
-            raise InputError(f"{where} must be a JSON object; got {item!r}.")
-        allowed = {f.name for f in fields(cls)}
-        unknown = sorted(set(item) - allowed)
-        if unknown:
-            raise InputError(f"{where} has unknown keys {unknown}; allowed: {sorted(allowed)}.")
-        try:
-            return cls(**item)
-        except TypeError as exc:
-            raise InputError(f"{where}: {exc}.") from None
-
-    items = dict(data)
-    for key, cls in (("bodies", Box), ("fingers", Finger), ("body_targets", BodyTarget),
-                     ("finger_targets", FingerTarget)):
-        items[key] = tuple(build(cls, entry, f"task.{key}[{i}]") for i, entry in enumerate(items.get(key, ())))
-    contacts = []
-    for i, entry in enumerate(items.get("contacts", ())):
-        if not isinstance(entry, Mapping) or entry.get("type") not in ("finger", "table"):
-            raise InputError(f"task.contacts[{i}] must be an object with \"type\": \"finger\" or \"table\"; got {entry!r}.")
-        body = {k: v for k, v in entry.items() if k != "type"}
-        if entry["type"] == "table" and isinstance(body.get("point"), list):
-            body["point"] = tuple(body["point"])
-        contacts.append(build(FingerContact if entry["type"] == "finger" else TableContact, body, f"task.contacts[{i}]"))
-    items["contacts"] = tuple(contacts)
-    if "costs" in items:
-        items["costs"] = build(Costs, items["costs"], "task.costs")
-    return build(Task, items, "task")

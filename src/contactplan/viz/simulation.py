@@ -116,8 +116,8 @@ def plot_simulation(plan: dict, sim: dict, path: str | Path) -> Path:
 
 def write_recording(meshcat, path: str | Path) -> Path:
     """Write the Meshcat scene and its published recording as one self-contained HTML file."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(meshcat.StaticHtml())
+    from contactplan import outputs
+
+    path = outputs.write_text(path, meshcat.StaticHtml())
     log.info("wrote simulation recording %s", path)
     return path
