@@ -45,7 +45,7 @@ EXIT_CODES = {
     EXIT_SIGTERM: "stopped by SIGTERM",
 }
 
-_VALUE_OPTIONS = ("--start", "--goal", "--pusher-start", "--pusher-goal")
+_VALUE_OPTIONS = ("--start", "--goal", "--pusher-start", "--pusher-goal", "--start-offset")
 
 
 class Terminated(BaseException):

@@ -1,7 +1,11 @@
-"""``contactplan simulate``: execute a pushing plan in a Drake simulation.
+"""``contactplan simulate``: execute a pushing plan in Drake, on the iiwa or the finger robot.
 
-The plan must pass the independent checker first (a plan that does not is bad input,
-exit 2, naming its first violation); the output folder is checked before simulating.
+The plan must pass the independent checker first (a plan that does not is bad input, exit 2,
+naming its first violation); the output folder is checked before simulating. Writes
+``DIR/sim.json`` (format ``contactplan.sim/1``), ``DIR/sim.png`` (planned and simulated
+slider, deviation against time) and ``DIR/sim.html`` (a self-contained Meshcat recording of
+the run). Exit code 0 when the simulation ran, whatever its outcome (an unreachable plan
+included: ``reachable`` is false in the summary).
 """
 
 from __future__ import annotations
@@ -18,12 +22,17 @@ log = logging.getLogger("contactplan.cli")
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("simulate", help="execute a pushing plan in a Drake simulation (open loop or hybrid MPC)")
+    p = sub.add_parser("simulate", help="execute a pushing plan in Drake on the iiwa or the finger (open loop or hybrid MPC)")
     p.add_argument("plan", type=Path)
+    p.add_argument("--robot", choices=("iiwa", "finger"), default="iiwa",
+                   help="the KUKA iiwa 7 with a finger (default) or a cylinder on two prismatic joints (faster)")
     p.add_argument("--closed-loop", action="store_true", help="track the plan with the hybrid MPC instead of replaying it")
     p.add_argument("--out", type=Path, default=None, help="output directory (default: the plan's folder)")
+    p.add_argument("--start-offset", default=None, metavar="DX,DY,DTHETA",
+                   help="misplace the simulated slider at the start by this much (m, m, rad)")
+    p.add_argument("--meshcat", action="store_true", help="serve Drake's Meshcat while simulating and print its URL")
     p.add_argument("--time-step", type=float, default=None, help="plant time step in s (default 1e-3)")
-    p.add_argument("--no-media", action="store_true", help="skip the PNG figure")
+    p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the HTML recording")
     p.add_argument(
         "--replan",
         type=int,
@@ -32,6 +41,18 @@ def add_parser(sub) -> None:
         help="closed loop: if the slider ends more than 1 cm or 5 deg from the goal, plan again from the "
         "measured pose and execute that plan, up to N times (default 0)",
     )
+
+
+def _config(args):
+    from contactplan.cli.args import numbers
+    from contactplan.sim import SimConfig
+
+    options = {"robot": args.robot}
+    if args.time_step is not None:
+        options["time_step_s"] = args.time_step
+    if args.start_offset is not None:
+        options["start_offset"] = tuple(numbers(args.start_offset, 3, "--start-offset"))
+    return SimConfig(**options)
 
 
 def checked_pushing_plan(path: Path) -> dict:
@@ -60,32 +81,42 @@ def run(args) -> int:
     if args.replan < 0 or (args.replan and not args.closed_loop):
         raise InputError(f"--replan N needs --closed-loop and N ≥ 0; got {args.replan}.")
     document = checked_pushing_plan(args.plan)
-    from contactplan.sim import SimConfig, simulate_closed_loop, simulate_plan
-
-    config = SimConfig() if args.time_step is None else SimConfig(time_step_s=args.time_step)
-    stem = "sim_closed_loop" if args.closed_loop else "sim"
-    out = open_output(args.out if args.out is not None else args.plan.parent, args, (f"{stem}.json", f"{stem}.png"),
+    config = _config(args)
+    files = ("sim.json",) if args.no_media else ("sim.json", "sim.png", "sim.html")
+    out = open_output(args.out if args.out is not None else args.plan.parent, args, files,
                       option="--out" if args.out is not None else "the plan's folder")
+    from contactplan.sim import MPCConfig, simulate_closed_loop, simulate_plan
+
+    meshcat = None
+    if args.meshcat or not args.no_media:
+        from pydrake.geometry import Meshcat
+
+        meshcat = Meshcat()
+        if args.meshcat:
+            logs.stage(log, "meshcat: %s", meshcat.web_url())
     how = f"closed loop (hybrid MPC{f', up to {args.replan} new plan(s)' if args.replan else ''})" if args.closed_loop else "open loop"
-    logs.stage(log, "simulating %s in Drake, %s", args.plan, how)
+    logs.stage(log, "simulating %s on the %s in Drake, %s", args.plan, args.robot, how)
     if args.closed_loop:
-        from contactplan.sim import MPCConfig
         from contactplan.sim.replan import replanner
 
         replan = replanner(document) if args.replan else None
-        simulation = simulate_closed_loop(document, config, MPCConfig(max_replans=args.replan), replan)
+        simulation = simulate_closed_loop(document, config, MPCConfig(max_replans=args.replan), replan, meshcat=meshcat)
     else:
-        simulation = simulate_plan(document, config)
+        simulation = simulate_plan(document, config, meshcat=meshcat)
     result = simulation.to_json()
-    path = outputs.write_json(out / f"{stem}.json", result, indent=None)
+    path = outputs.write_json(out / "sim.json", result, indent=None)
     metrics = simulation.metrics
-    logs.stage(log, "final error %.1f mm, %.2f deg from the goal -> %s", 1e3 * metrics["final_position_error_m"],
-               math.degrees(metrics["final_angle_error_rad"]), path)
+    if metrics.get("reachable", True):
+        logs.stage(log, "final error %.1f mm, %.2f deg from the goal -> %s", 1e3 * metrics["final_position_error_m"],
+                   math.degrees(metrics["final_angle_error_rad"]), path)
+    else:
+        logs.stage(log, "the plan leaves the arm's reach (nothing executed) -> %s", path)
     if not args.no_media:
-        from contactplan.viz.simulation import plot_simulation
+        from contactplan.viz.simulation import plot_simulation, write_recording
 
-        with outputs.atomic_path(out / f"{stem}.png") as temporary:
-            plot_simulation(document, result, temporary)
-        logs.stage(log, "wrote %s", out / f"{stem}.png")
+        with outputs.atomic_path(out / "sim.png") as temporary:
+            plot_simulation(simulation.reference or document, result, temporary)
+        write_recording(meshcat, out / "sim.html")
+        logs.stage(log, "wrote %s and %s", out / "sim.png", out / "sim.html")
     print(json.dumps({"simulation": str(path), **metrics}))
     return 0

@@ -31,13 +31,13 @@ from typing import Callable
 
 import numpy as np
 
-from contactplan.errors import ContactPlanError
 from contactplan.pushing.problem import rotation
 from contactplan.pushing.reference import wrap_angle
 from contactplan.sim.mpc import FaceMPC, MPCConfig
-from contactplan.sim.open_loop import PlanMotion, Recorder, Simulation, place
-from contactplan.sim.pusher_slider import FaceModel
-from contactplan.sim.scene import SimConfig, build_scene
+from contactplan.sim.open_loop import PlanMotion, place, prepare, run_recorded, unreachable
+from contactplan.sim.pusher_slider import FaceModel, SurfaceFaceModel
+from contactplan.sim.record import Recorder, Simulation
+from contactplan.sim.scene import SimConfig, build_scene, make_robot
 
 log = logging.getLogger(__name__)
 
@@ -66,13 +66,19 @@ def phases(motion: PlanMotion) -> list[Phase]:
     return result
 
 
-def face_model(document: dict, face: int, mu: float | None = None) -> FaceModel:
+def face_model(document: dict, face: int, mu: float | None = None, model: str = "ellipsoid") -> FaceModel:
     """The pusher–slider model of outline face ``face`` of the plan's slider (friction
-    coefficient ``mu``, default the plan's)."""
+    coefficient ``mu``, default the plan's) under force–motion model ``model``."""
     vertices = np.asarray(document["slider"]["vertices"], dtype=float)
     ls = document["limit_surface"]
     mu = float(document["friction"]["pusher"]) if mu is None else float(mu)
-    return FaceModel(vertices[face], vertices[(face + 1) % len(vertices)], float(ls["f_max"]), float(ls["tau_max"]), mu)
+    args = (vertices[face], vertices[(face + 1) % len(vertices)], float(ls["f_max"]), float(ls["tau_max"]), mu)
+    if model == "ellipsoid":
+        return FaceModel(*args)
+    from contactplan.pushing.sequence import model_of
+
+    rho = float(ls["tau_max"]) / float(ls["f_max"])
+    return SurfaceFaceModel(*args, model_of(model, document, rho), rho)
 
 
 def keep_clear(outline, point_S: np.ndarray, distance_m: float) -> np.ndarray:
@@ -143,7 +149,7 @@ class PlanFollower:
         if t_plan < 0 or phase.face is None or t_plan >= self.phases[-1].t_end_s:
             return self._free(index, max(t_plan, 0.0), pose, pusher, dt)
         if self.active is None or self.active[0] != index or not isinstance(self.active[1], FaceMPC):
-            face = face_model(self.document, phase.face, self.mu)
+            face = face_model(self.document, phase.face, self.mu, self.mpc_config.model)
             plan_pose, plan_pusher = self.motion.state_at(phase.t_start_s + 1e-9)
             a_plan = face.position_of(_body(plan_pose, plan_pusher))
             self.active = (index, FaceMPC(face, self._reference(face, a_plan), phase.t_start_s, phase.t_end_s, self.mpc_config))
@@ -234,63 +240,44 @@ def simulate_closed_loop(
     config: SimConfig | None = None,
     mpc: MPCConfig | None = None,
     replan: Callable[[np.ndarray, np.ndarray], dict] | None = None,
+    meshcat=None,
 ) -> Simulation:
     """Execute the plan ``document`` under feedback (see module docstring).
+
+    After each contact that another one follows, the rest of the plan's mode sequence is
+    solved again from the measured slider pose and pusher position
+    (``mpc.resolve_contacts``, :func:`contactplan.pushing.sequence.resolve_sequence`): the
+    next contact absorbs what the last one missed. The new plan replaces the old one once the
+    fixed budget ``mpc.solve_latency_s`` has passed in simulated time (the robot meanwhile goes
+    on with the old plan), as on a robot whose controller solves while it moves, and it is then
+    followed from that far into it; the solves' measured wall times are in the metrics
+    (``resolve_times_s``), to compare with that budget.
 
     With ``replan`` (e.g. :func:`contactplan.sim.replan.replanner`), a plan that ends
     with the slider more than ``mpc.replan_position_m`` or ``mpc.replan_angle_rad`` from
     the goal is followed by a new one, ``replan(pose, pusher)`` from the measured slider
     pose and pusher position, at most ``mpc.max_replans`` times. A failed replan ends the
-    run (logged), it does not raise.
+    run (logged), it does not raise. ``meshcat``: a pydrake Meshcat to draw in and record the run.
 
     Raises:
         InputError: the plan is malformed.
     """
+    from contactplan.sim.closed_run import ClosedLoopRun
+
     config, mpc = config or SimConfig(), mpc or MPCConfig()
-    motion = PlanMotion.from_document(document)
-    scene = build_scene(document, config)
-    simulator, plant_context = place(scene, motion, config)
-    follower = PlanFollower(document, motion, mpc, config.friction_pusher)
-    recorder = Recorder(scene, plant_context, motion)
-    period = mpc.control_period_s
-    samples_per_period = max(1, int(round(period / config.sample_period_s)))
-    log.info("closed loop: %d phases, control every %.3f s, %.1f s of plan", len(follower.phases), period, motion.t[-1])
+    prepared = prepare(document, config)
+    if not prepared.reachable:
+        return unreachable(prepared, config, "closed_loop")
+    scene = build_scene(prepared.reference, config, None, make_robot(config, prepared.start_q), meshcat)
+    simulator, root = place(scene, prepared.motion, config)
+    start = prepared.motion.p[0]
+    scene.ramp.FixValue(root, np.array([start[0], start[1], 0.0, 0.0, 0.0]))
+    recorder = Recorder(scene, root, prepared.motion, prepared.reference["slider"]["vertices"])
+    loop = ClosedLoopRun(scene, simulator, root, recorder, prepared.reference, config, mpc, replan, PlanFollower)
+    log.info("closed loop on the %s: control every %.3f s, %.1f s of plan", config.robot, mpc.control_period_s, prepared.motion.t[-1])
     started = time.perf_counter()
-    t, origin, report_at = 0.0, config.hold_s, 0.0
-    families: Counter = Counter()
-    delays, replan_times, replan_costs = 0.0, [], []
-    recorder.sample(0.0, -config.hold_s, motion.p[0])
-    while True:
-        duration = origin + motion.t[-1] + follower.delay_s + config.settle_s
-        if t >= duration - 1e-9:
-            if replan is None or len(replan_times) >= mpc.max_replans or not _off_goal(recorder.pose(), motion.goal, mpc):
-                break
-            try:
-                document = replan(recorder.pose(), recorder.pusher_position())
-            except ContactPlanError as exc:
-                log.warning("closed loop: planning again from the measured pose failed: %s", exc)
-                break
-            replan_times.append(t)
-            replan_costs.append(float(document["cost"]))
-            families += follower.families
-            delays += follower.delay_s
-            motion = PlanMotion.from_document(document)
-            follower = PlanFollower(document, motion, mpc, config.friction_pusher)
-            recorder.motion, origin = motion, t
-            log.info("closed loop: plan %d from the measured pose, %.1f s, cost %.4g", len(replan_times), motion.t[-1], document["cost"])
-            continue
-        desired = follower.desired_state(t - origin, recorder.pose(), recorder.pusher_position(), period)
-        scene.desired_state.FixValue(plant_context, desired)
-        for j in range(1, samples_per_period + 1):
-            now = t + period * j / samples_per_period
-            simulator.AdvanceTo(now)
-            recorder.sample(now, now - origin - follower.delay_s, desired[:2])
-        t += period
-        if t >= report_at:
-            log.info("  t = %.2f s of %.2f s", t, duration)
-            report_at += duration / 10
+    run_recorded(scene, simulator, loop.run, meshcat)
     result = recorder.result(config, time.perf_counter() - started, "closed_loop")
-    result.metrics["mpc_families"] = dict(families + follower.families)
-    result.metrics["contact_extension_s"] = delays + follower.delay_s
-    result.metrics.update(replans=len(replan_times), replan_times_s=replan_times, replan_costs=replan_costs)
+    result.reference = prepared.reference
+    result.metrics.update(reference=prepared.reference_status, **loop.metrics())
     return result
