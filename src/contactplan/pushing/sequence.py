@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from contactplan.errors import ContactPlanError, InputError
-from contactplan.pushing.config import PhysicsConfig, PushingConfig
+from contactplan.pushing.config import ModelOptions, PhysicsConfig, PushingConfig
 from contactplan.pushing.geometry import Slider
 from contactplan.pushing.graph import face_modes
 from contactplan.pushing.modes import FaceContactMode, symbolic
@@ -177,9 +177,7 @@ def _problem(document: dict, config: SequenceConfig, pose, pusher) -> PushingPro
     )
     settings = PushingConfig(
         physics=physics,
-        integration="trapezoidal",
-        workspace_m=config.workspace_m,
-        max_step_rotation_rad=config.max_step_rotation_rad,
+        model=ModelOptions(integration="trapezoidal", workspace_m=config.workspace_m, max_step_rotation_rad=config.max_step_rotation_rad),
     )
     goal = np.asarray(document["goal"], dtype=float)
     radius = float(document["pusher_radius"])
