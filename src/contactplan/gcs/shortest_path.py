@@ -128,6 +128,12 @@ dual bound grows with the dual residual times the box (benchmarks/RESULTS.md).""
 FEASIBILITY = 1e-9
 """Upper limit of Clarabel's ``tol_feas`` and ``tol_gap_abs`` in the conic relaxation."""
 
+RETRY_LOOSENESS = 1e-4
+"""An inexact stop (AlmostSolved) is solved again with other settings only while its
+certified bound lies more than this fraction of the primal objective below it: the dual
+bound is valid whatever the accuracy, and retries that gain less cost more than they
+tighten (benchmarks/RESULTS.md)."""
+
 
 def _wheel_settings(choice: SolverChoice) -> dict:
     """``choice.extra_options`` as settings of the ``clarabel`` wheel (same names as Drake's)."""
@@ -176,8 +182,10 @@ def solve_relaxation(
     With Clarabel (``method="conic"``, the default) the relaxation is assembled here and
     solved by the ``clarabel`` wheel at :data:`ACCURACY` times the tolerance; its bound
     is the dual bound (``BoundKind.DUAL``). An inexact solve (AlmostSolved, iteration
-    limit) is solved again with the other settings of :data:`_RETRIES` until one
-    converges, keeping the highest certified bound (status ``INACCURATE`` if none did); a claim of infeasibility is accepted
+    limit) whose dual bound lies more than :data:`RETRY_LOOSENESS` below its primal
+    objective is solved again with the other settings of :data:`_RETRIES` until one
+    converges or the bound is that close, keeping the highest certified bound (status
+    ``INACCURATE`` if no solve converged); a claim of infeasibility is accepted
     only where its certificate proves it (:data:`INFEASIBLE_FLOOR`), after a re-solve at
     full tolerance if needed. Other solvers, or ``method="drake"``, go through Drake's
     ``SolveShortestPath`` (``BoundKind.PRIMAL``). ``preprocessing``: Drake's removal of
@@ -215,6 +223,8 @@ def solve_relaxation(
     certificate = dual_bound(relaxation, solution.z)
     base = _wheel_settings(choice)
     for label, settings in _RETRIES[1:] if solution.status is SolveStatus.INACCURATE else ():
+        if solution.primal_objective - certificate.bound <= RETRY_LOOSENESS * max(1.0, abs(solution.primal_objective)):
+            break
         again = solve(relaxation.program, tolerance, 400, {**base, **settings}, min(tolerance, FEASIBILITY))
         attempts += 1
         log.info("clarabel stopped short on the GCS relaxation (%s): solved again with %s (%s)", solution.solver_status, label, again.solver_status)
