@@ -1,11 +1,12 @@
 """What the real command prints: a few stage lines by default, -q / -v for less or more,
-Drake's warnings in the log file every run writes into its output folder, progress bars
+dependencies' warnings in the log file every run writes into its output folder, progress bars
 that no log line lands on, and a plan's files and summary (real plans, real simulations)."""
 
 from __future__ import annotations
 
 import fcntl
 import json
+import logging
 import os
 import pty
 import struct
@@ -17,9 +18,9 @@ import pytest
 
 from cli_processes import command, env, run
 
+from contactplan import logs
 from handmade_plans import RHO, knot, plan_document, push_knots
 
-DRAKE_WARNING = "Rigid (non-deformable) half spaces are not currently supported"  # every Drake scene logs it
 
 
 @pytest.fixture(scope="module")
@@ -78,23 +79,45 @@ def handmade_plan(tmp_path_factory):
 
 
 @pytest.mark.parametrize("flag", ["", "-q", "-v"])
-def test_verbosity_and_drakes_warnings(handmade_plan, tmp_path, flag):
+def test_verbosity_of_a_simulation(handmade_plan, tmp_path, flag):
     out = tmp_path / "sim"
-    done = run(*([flag] if flag else []), "simulate", str(handmade_plan), "--no-media", "--out", str(out))
+    done = run(*([flag] if flag else []), "simulate", str(handmade_plan), "--robot", "finger", "--no-media", "--out", str(out))
     assert done.returncode == 0, done.stderr
     assert json.loads(done.stdout)["final_position_error_m"] < 0.005
     log = (out / "contactplan.log").read_text()
-    assert f"WARNING drake: {DRAKE_WARNING}" in log and "INFO contactplan.sim.open_loop:   t = " in log
+    assert "INFO contactplan.sim.open_loop: simulating 2.2 s of plan" in log and "INFO contactplan.sim.record: open loop: final error" in log
     stderr = done.stderr.splitlines()
     if flag == "-q":
         assert stderr == []
     elif flag == "":
-        assert stderr == [f"simulating {handmade_plan} in Drake, open loop",
+        assert stderr == [f"simulating {handmade_plan} on the finger in Drake, open loop",
                           f"final error {stderr[1].split('final error ')[1]}"]
         assert stderr[1].endswith(f"-> {out / 'sim.json'}")
     else:
-        assert any(f" WARNING drake: {DRAKE_WARNING}" in line for line in stderr)
-        assert sum("INFO contactplan.sim.open_loop:   t = " in line for line in stderr) >= 5
+        assert sum(" INFO contactplan.sim." in line for line in stderr) >= 2
+
+
+@pytest.mark.parametrize("level", [logs.DEFAULT, logs.VERBOSE])
+def test_dependencies_warnings_go_to_the_log_file_and_reach_the_console_only_with_v(tmp_path, capsys, level):
+    import warnings
+
+    logs.configure(level)
+    try:
+        logs.log_to_file(tmp_path, "header")
+        logging.getLogger("drake").warning("a warning of Drake's C++ log")
+        warnings.warn("a deprecation in a dependency", DeprecationWarning, stacklevel=1)
+        logging.getLogger("contactplan.sim").info("an info record of contactplan")
+    finally:
+        logs.close_log_file()
+        logs.reset()
+    log = (tmp_path / logs.LOG_FILE_NAME).read_text()
+    assert "WARNING drake: a warning of Drake's C++ log" in log and "a deprecation in a dependency" in log
+    assert "INFO contactplan.sim: an info record of contactplan" in log
+    console = capsys.readouterr().err
+    if level == logs.DEFAULT:
+        assert console == ""
+    else:
+        assert "drake: a warning of Drake's C++ log" in console and "a deprecation in a dependency" in console
 
 
 def _on_a_terminal(argv: list[str], timeout: float = 120) -> tuple[int, str]:

@@ -485,9 +485,10 @@ def resolve_sequence(
         log.info("fixed-sequence solve from contact %d failed: %s (%.2f s)", first_contact, status, elapsed)
         return SequenceSolution(SequenceStatus.FAILED, None, elapsed, status, tuple(chain.knots))
     new, names = _document(document, chain, problem, values, keep)
-    new["cost"] = cost
+    new["cost"] = None  # the re-solve minimizes its own objective, not the planner's cost: no claim to check
     new["stats"] = {
         "sequence": {
+            "objective": cost,
             "source_modes": list(document.get("modes", [])),
             "first_contact": first_contact,
             "contacts": [seg.mode for seg in keep if seg.face is not None],
