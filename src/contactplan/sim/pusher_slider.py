@@ -29,6 +29,16 @@ from contactplan.pushing.problem import rotation
 MODES = ("stick", "slide+", "slide-")
 
 
+def state_rates(theta: float, twist: np.ndarray, rate: np.ndarray) -> np.ndarray:
+    """G (4 × 2) of ẋ = G u for x = (x, y, θ, a), from the body twist map ``twist`` (3 × 2,
+    per unit input) and the contact point's rate ``rate`` (2,) at heading θ."""
+    g = np.zeros((4, 2))
+    g[:2] = rotation(theta) @ twist[:2]
+    g[2] = twist[2]
+    g[3] = rate
+    return g
+
+
 @dataclass(frozen=True)
 class FaceModel:
     """One face of the slider and the physics of pushing on it.
@@ -98,12 +108,7 @@ class FaceModel:
 
     def dynamics(self, x: np.ndarray, mode: str, u: np.ndarray | None = None) -> np.ndarray:
         """G(x) (4 × 2): ẋ = G(x) u for x = (x, y, θ, a) (``u`` is not needed by this model)."""
-        twist, rate = self.twist_map(float(x[3]), mode)
-        g = np.zeros((4, 2))
-        g[:2] = rotation(float(x[2])) @ twist[:2]
-        g[2] = twist[2]
-        g[3] = rate
-        return g
+        return state_rates(float(x[2]), *self.twist_map(float(x[3]), mode))
 
     def nominal_input(self, a: float, twist: np.ndarray) -> np.ndarray:
         """u whose sticking twist is closest to ``twist`` (least squares; exact if it is one)."""
@@ -196,12 +201,7 @@ class SurfaceFaceModel(FaceModel):
         return turn * np.array([[-e_lo[1], e_lo[0]], [e_hi[1], -e_hi[0]]])
 
     def dynamics(self, x: np.ndarray, mode: str, u: np.ndarray | None = None) -> np.ndarray:
-        twist, rate = self.twist_map(float(x[3]), mode, u)
-        g = np.zeros((4, 2))
-        g[:2] = rotation(float(x[2])) @ twist[:2]
-        g[2] = twist[2]
-        g[3] = rate
-        return g
+        return state_rates(float(x[2]), *self.twist_map(float(x[3]), mode, u))
 
     def nominal_input(self, a: float, twist: np.ndarray) -> np.ndarray:
         """The contact point's velocity under ``twist`` (face frame): the pusher velocity that sticks."""
