@@ -120,3 +120,27 @@ def test_relaxed_solution_states_what_it_certifies():
     assert relaxed.lower_bound <= OPTIMUM <= relaxed.primal_objective + 1e-6
     assert relaxed.dual_objective - relaxed.lower_bound == pytest.approx(relaxed.correction)
     assert set(relaxed.flows) == set(two_routes().edges)
+
+
+@pytest.mark.parametrize("max_iter, retried", [(200, False), (3, True)])
+def test_an_inexact_stop_is_solved_again_only_while_its_bound_is_loose(monkeypatch, max_iter, retried):
+    # The first solve stops inexact (reported AlmostSolved): converged iterates certify a bound
+    # within RETRY_LOOSENESS of the primal objective and are kept; an iterate stopped after 3
+    # iterations certifies a loose one and is solved again with the other settings.
+    import contactplan.gcs.shortest_path as sp
+
+    real, calls = sp.solve, []
+
+    def first_inexact(program, tolerance, max_iter_=200, settings=None, feasibility=None):
+        calls.append(settings)
+        out = real(program, tolerance, max_iter if len(calls) == 1 else max_iter_, settings, feasibility)
+        if len(calls) == 1:
+            return type(out)(out.x, out.s, out.z, SolveStatus.INACCURATE, "AlmostSolved", out.primal_objective, out.dual_objective, out.iterations, 0.0)
+        return out
+
+    monkeypatch.setattr(sp, "solve", first_inexact)
+    relaxed = sp.solve_relaxation(two_routes(), "s", "t", SolverChoice(tolerance=1e-9))
+    assert (len(calls) > 1) is retried
+    assert relaxed.lower_bound <= OPTIMUM + 1e-9
+    if retried:
+        assert relaxed.lower_bound == pytest.approx(OPTIMUM, rel=1e-6)
