@@ -144,3 +144,17 @@ def test_an_inexact_stop_is_solved_again_only_while_its_bound_is_loose(monkeypat
     assert relaxed.lower_bound <= OPTIMUM + 1e-9
     if retried:
         assert relaxed.lower_bound == pytest.approx(OPTIMUM, rel=1e-6)
+
+
+def test_a_relaxation_the_wheel_cannot_solve_is_solved_through_drake_with_a_primal_bound(monkeypatch):
+    import contactplan.gcs.shortest_path as sp
+
+    def failing(program, tolerance, max_iter=200, settings=None, feasibility=None):
+        n, m = program.A.shape[1], program.A.shape[0]
+        nan = float("nan")
+        return sp.ConicSolution(np.full(n, nan), np.full(m, nan), np.full(m, nan), SolveStatus.NUMERICAL_ERROR, "NumericalError", nan, nan, 0, 0.0)
+
+    monkeypatch.setattr(sp, "solve", failing)
+    relaxed = sp.solve_relaxation(two_routes(), "s", "t", SolverChoice(tolerance=1e-8))
+    assert relaxed.bound_kind is BoundKind.PRIMAL
+    assert relaxed.lower_bound == pytest.approx(OPTIMUM, rel=1e-6)

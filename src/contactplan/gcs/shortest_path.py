@@ -39,8 +39,9 @@ class BoundKind(StrEnum):
 
     * ``DUAL`` -- the dual bound (★) of the projected dual iterate over the box of the
       vertex programs: a lower bound on every path's cost at any solver accuracy;
-    * ``PRIMAL`` -- the solver's primal objective (solvers other than Clarabel, through
-      Drake): a bound only if the solve was exact.
+    * ``PRIMAL`` -- the solver's primal objective (solvers other than Clarabel, and graphs
+      on which the ``clarabel`` wheel fails numerically, through Drake): a bound only if the
+      solve was exact.
     """
 
     DUAL = "dual"
@@ -185,7 +186,10 @@ def solve_relaxation(
     limit) whose dual bound lies more than :data:`RETRY_LOOSENESS` below its primal
     objective is solved again with the other settings of :data:`_RETRIES` until one
     converges or the bound is that close, keeping the highest certified bound (status
-    ``INACCURATE`` if no solve converged); a claim of infeasibility is accepted
+    ``INACCURATE`` if no solve converged); where every setting fails numerically, the
+    relaxation is solved through Drake's ``SolveShortestPath`` instead (its Clarabel
+    interface converges on some graphs that the wheel does not; bound kind ``PRIMAL``, which
+    the callers flag); a claim of infeasibility is accepted
     only where its certificate proves it (:data:`INFEASIBLE_FLOOR`), after a re-solve at
     full tolerance if needed. Other solvers, or ``method="drake"``, go through Drake's
     ``SolveShortestPath`` (``BoundKind.PRIMAL``). ``preprocessing``: Drake's removal of
@@ -217,9 +221,14 @@ def solve_relaxation(
             )
         raise SolverError(f"clarabel claimed the GCS relaxation infeasible ({solution.solver_status}) but its certificate does not prove it", solver="clarabel", status=SolveStatus.INFEASIBLE_INACCURATE)
     if not solution.status.usable:
-        raise SolverError(
-            f"clarabel failed on the GCS relaxation with status {solution.solver_status} after {attempts} attempts", solver="clarabel", status=solution.status
-        )
+        log.info("clarabel failed on the GCS relaxation with status %s after %d attempts: solving it through Drake (primal bound)", solution.solver_status, attempts)
+        try:
+            return _solve_drake(graph, source, target, choice, preprocessing)
+        except SolverError:
+            raise SolverError(
+                f"clarabel failed on the GCS relaxation with status {solution.solver_status} after {attempts} attempts, and through Drake too",
+                solver="clarabel", status=solution.status,
+            ) from None
     certificate = dual_bound(relaxation, solution.z)
     base = _wheel_settings(choice)
     for label, settings in _RETRIES[1:] if solution.status is SolveStatus.INACCURATE else ():
