@@ -232,7 +232,7 @@ def solve_relaxation(
     certificate = dual_bound(relaxation, solution.z)
     base = _wheel_settings(choice)
     for label, settings in _RETRIES[1:] if solution.status is SolveStatus.INACCURATE else ():
-        if solution.primal_objective - certificate.bound <= RETRY_LOOSENESS * max(1.0, abs(solution.primal_objective)):
+        if solution.primal_objective - certificate.bound <= RETRY_LOOSENESS * abs(solution.primal_objective):
             break
         again = solve(relaxation.program, tolerance, 400, {**base, **settings}, min(tolerance, FEASIBILITY))
         attempts += 1
