@@ -58,6 +58,11 @@ def add_parser(sub) -> None:
         "--branch-depth", type=int, default=None, metavar="N",
         help="relax the tree as one graph per sequence of its first N contacts (default 2; 0: the whole tree at once, slower and looser)",
     )
+    limits = p.add_argument_group("size limits", "the graph is counted before it is built; above a limit the problem is refused (exit 2)")
+    limits.add_argument("--max-psd-blocks", type=int, default=None, metavar="N", help="PSD blocks the relaxation solves (default 20000)")
+    limits.add_argument("--max-memory-gb", type=float, default=None, metavar="G", help="predicted peak memory (default 8)")
+    limits.add_argument("--max-time-s", type=float, default=None, metavar="S", help="predicted build + relax time (default: none)")
+    limits.add_argument("--no-size-limits", action="store_true", help="build whatever the options ask for")
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the animation")
     p.add_argument("--workers", type=int, default=1, help="batch: instances planned at the same time")
     p.add_argument("--sliders", default=None, metavar="NAMES", help="batch: only the instances of these sliders (comma-separated)")
@@ -76,6 +81,9 @@ def push_config(args):
     from contactplan.relax.solvers import SolverChoice
 
     config = PushingConfig(solver=SolverChoice(args.solver))
+    limits = _given(max_psd_blocks=args.max_psd_blocks, max_memory_gb=args.max_memory_gb, max_time_s=args.max_time_s)
+    if args.no_size_limits:
+        limits = dict.fromkeys(("max_psd_blocks", "max_edges", "max_memory_gb", "max_time_s"))
     stages = {
         "model": _given(max_contacts=args.max_contacts),
         "build": _given(
@@ -83,6 +91,7 @@ def push_config(args):
             localize=args.localize,
             relaxation=RelaxationOptions(sparsity="dense") if args.dense else None,
             pose_moments=False if args.no_pose_moments else None,
+            limits=replace(config.build.limits, **limits) if limits else None,
         ),
         "round": _given(num_paths=args.paths, improvement_rounds=args.improve),
         "refine": {} if args.refine_gap is None else {"gap": None if args.refine_gap < 0 else args.refine_gap},
@@ -135,7 +144,10 @@ def run(args) -> int:
         return _run_batch(args, config)
     from contactplan.isolation import plan_in_child
 
+    from contactplan.pushing.size import check_size
+
     problem = _problem(args, config)
+    check_size(problem)  # refused here, before a planner process starts
     out = open_output(args.out, args, PLAN_FILES[:1] if args.no_media else PLAN_FILES)
     logs.stage(log, "planning a push of %r; log: %s", problem.slider.name, logs.current_log_file())
     plan = plan_in_child(problem)

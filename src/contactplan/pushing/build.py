@@ -1,6 +1,7 @@
 """Stage 1, build: the graph of relaxed contact modes, and its size before anything is solved.
 
-With ``branch_depth`` N ≥ 1 the tree of contact histories (:mod:`contactplan.pushing.graph`)
+Before anything is built the graph is counted (:func:`~contactplan.pushing.size.check_size`)
+and refused above ``BuildOptions.limits``. With ``branch_depth`` N ≥ 1 the tree of contact histories (:mod:`contactplan.pushing.graph`)
 is built as its branches, one graph per sequence of the first N contacts; with 0 as one graph.
 Where the contact point is localized lazily the branches are built plain, and a second builder
 (:attr:`Built.localizer`) builds localized parts on demand for the relax and refine stages.
@@ -10,11 +11,12 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 
 from contactplan.pushing.config import BuildOptions
 from contactplan.pushing.graph import BranchBuilder, ModeGraph
 from contactplan.pushing.problem import PushingProblem
+from contactplan.pushing.size import SizeEstimate, check_size
 
 log = logging.getLogger(__name__)
 
@@ -59,6 +61,8 @@ class Built:
         localized: whether the face modes of ``graph`` are localized already.
         size: the graph's size.
         time_s: wall-clock time of the stage.
+        estimate: the size counted before building (None for the whole tree built as the
+            relax stage's fallback).
     """
 
     problem: PushingProblem
@@ -68,6 +72,7 @@ class Built:
     localized: bool
     size: GraphSize
     time_s: float
+    estimate: SizeEstimate | None = None
 
     @property
     def branched(self) -> bool:
@@ -92,22 +97,25 @@ def graph_size(graph: ModeGraph, max_contacts: int) -> GraphSize:
     )
 
 
-def build(problem: PushingProblem, options: BuildOptions | None = None) -> Built:
-    """Build the graph of ``problem`` (``options`` default: ``problem.config.build``).
+def build(problem: PushingProblem, options: BuildOptions | None = None, estimate: SizeEstimate | None = None) -> Built:
+    """Build the graph of ``problem`` (``options`` default: ``problem.config.build``);
+    ``estimate``: its :func:`check_size`, where the caller has made it already.
 
     Raises:
-        InputError: no face can be touched, or the pusher's start or goal lies in no
-            collision-free region.
+        InputError: the graph's estimate exceeds ``options.limits`` (nothing is built), no
+            face can be touched, or the pusher's start or goal lies in no collision-free region.
     """
     options = options or problem.config.build
+    estimate = estimate or check_size(problem, options)
     if options.branch_depth == 0:
-        return build_tree(problem, options)
+        return replace(build_tree(problem, options), estimate=estimate)
     started = time.perf_counter()
     lazily = options.localize == "lazily"
     builder = BranchBuilder(problem, options, localized=options.localize == "all", depth=options.branch_depth)
     graph = ModeGraph.forest([builder.build(prefix, exact) for prefix, exact in builder.sequences])
     localizer = BranchBuilder(problem, options, True, options.branch_depth) if lazily else builder if builder.localized else None
-    built = Built(problem, options, graph, localizer, builder.localized, graph_size(graph, builder.max_contacts), time.perf_counter() - started)
+    size = graph_size(graph, builder.max_contacts)
+    built = Built(problem, options, graph, localizer, builder.localized, size, time.perf_counter() - started, estimate)
     log.info("built %d branches: %s in %.2f s", built.size.branches, built.size, built.time_s)
     return built
 

@@ -127,6 +127,31 @@ class ModelOptions:
 
 
 @dataclass(frozen=True)
+class SizeLimits:
+    """Largest graph the build stage makes (:func:`~contactplan.pushing.size.check_size`):
+    above any limit the problem is refused before anything is built. None: no limit.
+
+    Attributes:
+        max_psd_blocks: PSD blocks the relaxation solves (face blocks times their copies).
+        max_edges: edges of all graphs together.
+        max_memory_gb: predicted peak memory (GB).
+        max_time_s: predicted build + relax time (s).
+    """
+
+    max_psd_blocks: int | None = 20_000
+    max_edges: int | None = None
+    max_memory_gb: float | None = 8.0
+    max_time_s: float | None = None
+
+    def __post_init__(self) -> None:
+        integer_at_least("SizeLimits", "max_psd_blocks", self.max_psd_blocks, 1, optional=True)
+        integer_at_least("SizeLimits", "max_edges", self.max_edges, 1, optional=True)
+        for name in ("max_memory_gb", "max_time_s"):
+            if getattr(self, name) is not None:
+                positive("SizeLimits", name, getattr(self, name))
+
+
+@dataclass(frozen=True)
 class BuildOptions:
     """How the graph of relaxed modes is built (:func:`~contactplan.pushing.build.build`).
 
@@ -141,12 +166,14 @@ class BuildOptions:
             least bound (:mod:`contactplan.pushing.bounds`), ``"all"`` in every face
             mode up front, ``"none"``. On the whole tree (``branch_depth`` 0) ``"lazily"``
             resolves to ``"none"``.
+        limits: the largest graph built; larger ones are refused before building.
     """
 
     branch_depth: int = 2
     relaxation: RelaxationOptions = field(default_factory=RelaxationOptions)
     pose_moments: bool = True
     localize: Localize = "lazily"
+    limits: SizeLimits = field(default_factory=SizeLimits)
 
     def __post_init__(self) -> None:
         integer_at_least("BuildOptions", "branch_depth", self.branch_depth, 0)

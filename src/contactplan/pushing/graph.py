@@ -153,12 +153,14 @@ class TreeBuilder:
         options: the build options (relaxation, pose moments).
         localized: whether the face modes' relaxations get the localizing matrices of their
             contact point.
+        graph: start an empty graph (False: only the regions, routes and face modes, for
+            counting).
 
     Raises:
         InputError: the pusher's start or goal lies in no collision-free region.
     """
 
-    def __init__(self, problem: PushingProblem, options: BuildOptions, localized: bool) -> None:
+    def __init__(self, problem: PushingProblem, options: BuildOptions, localized: bool, graph: bool = True) -> None:
         rho = problem.rho
         self.problem, self.options, self.localized = problem, options, localized
         self.model = problem.config.model
@@ -171,6 +173,7 @@ class TreeBuilder:
         tgt = problem.port_value(problem.goal, problem.pusher_goal)
         self.ports = {"start": src, "goal": tgt}
         self._cache = ProgramCache()
+        self._routes: dict[tuple[int, int], list[tuple[int, ...]]] = {}
         self.faces = face_modes(problem)
         self._relaxed: dict[tuple, tuple[FaceContactMode, object, VertexProgram]] = {}
         self._free: dict[tuple[int, str | None], tuple[NonCollisionMode, VertexProgram]] = {}
@@ -183,7 +186,8 @@ class TreeBuilder:
                     f"pusher {label} {point.tolist()} lies in no collision-free region "
                     f"of the slider at its {label} pose (too close to a corner?)."
                 )
-        self.new_graph()
+        if graph:
+            self.new_graph()
 
     def new_graph(self) -> None:
         """Start an empty graph holding the source and the target."""
@@ -261,7 +265,15 @@ class TreeBuilder:
 
         A path too long for its end region is too long for every extension of it
         (shortest distances grow by at most one per region), so the search prunes there.
+        Computed once per (start, slack).
         """
+        key = (start, slack)
+        if key not in self._routes:
+            self._routes[key] = self._find_routes(start, slack)
+        return self._routes[key]
+
+    def _find_routes(self, start: int, slack: int, limit: float = float("inf")) -> list[tuple[int, ...]]:
+        """:meth:`routes`, uncached; stops once more than ``limit`` routes are found."""
         neighbours: dict[int, list[int]] = {k: [] for k in range(len(self.regions))}
         for k, l in self.adjacency:
             neighbours[k].append(l)
@@ -276,12 +288,11 @@ class TreeBuilder:
                         reached.append(l)
             frontier = reached
         found, stack = [], [(start,)]
-        while stack:
+        while stack and len(found) <= limit:
             path = stack.pop()
-            if len(path) > distance[path[-1]] + slack:
-                continue
             found.append(path)
-            stack.extend(path + (l,) for l in neighbours[path[-1]] if l not in path)
+            n = len(path) + 1
+            stack.extend(path + (l,) for l in neighbours[path[-1]] if n <= distance[l] + slack and l not in path)
         return found
 
     def trie(self, source: str | list[str], root: int, targets: set[int], tag: str, pose: str | None = None) -> dict[tuple[int, ...], str]:

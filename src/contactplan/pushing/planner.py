@@ -30,6 +30,7 @@ from contactplan.pushing.problem import PushingProblem
 from contactplan.pushing.refine import refine
 from contactplan.pushing.result import PlanResult, StageTimes, plan_result
 from contactplan.pushing.rounding import Rounded, round_plan
+from contactplan.pushing.size import check_size
 
 log = logging.getLogger(__name__)
 
@@ -59,15 +60,17 @@ class PushingPlanner:
         """Return the best checker-valid plan found, certified by a lower bound.
 
         Raises:
-            InputError: the problem cannot be built (no touchable face, a pusher end in no
+            InputError: the graph's estimated size exceeds ``config.build.limits``, or the
+                problem cannot be built (no touchable face, a pusher end in no
                 collision-free region).
             InfeasibleProblemError: the relaxation proves the goal unreachable.
             SolverError: the relaxation failed, or no rounded path gave a valid plan.
         """
         cfg = problem.config
         started = time.perf_counter()
-        log.info("[1/5] build: the mode graph of slider %r", problem.slider.name)
-        built = build(problem, cfg.build)
+        estimate = check_size(problem, cfg.build)
+        log.info("[1/5] build: the mode graph of slider %r: %s", problem.slider.name, estimate.describe())
+        built = build(problem, cfg.build, estimate)
         log.info("[2/5] relax: %d vertices, %d edges, %d branches", built.size.vertices, built.size.edges, built.size.branches)
         relaxed = relax(built, cfg.relax, cfg.solver, cfg.threads)
         log.info("[3/5] round: lower bound %.5g", relaxed.lower_bound)

@@ -120,6 +120,7 @@ def plan_result(built: Built, refined: Refined, certified: Certified, times: Sta
         "nlp_status": best.polished.status.value,
         "candidates": [c.to_json() for c in rounded.candidates],
         "problem_size": built.size.to_json(),
+        "size_estimate": built.estimate.to_json() if built.estimate is not None else None,
         "localize": {
             "variables": ["contact_point"] if built.localized or relaxed.localizer is not None else [],
             "branches": [p.label for p in relaxed.parts if p.localized and relaxed.graph.branches],
