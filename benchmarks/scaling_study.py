@@ -1,18 +1,17 @@
 """How the planner scales with the number of slider faces N_F.
 
-Sliders: regular N_F-gons, N_F = 3 … 10, with the area of the 0.2 m box (0.04 m²;
+Sliders: regular N_F-gons, N_F = 3 … 12, with the area of the 0.2 m box (0.04 m²;
 N_F = 4 is that box), vertices at angles π(2i + 1)/N_F. Start poses: drawn from a fixed
 seed uniformly in the 0.6 m workspace with θ uniform in (−π, π), rejected if a vertex
 leaves the workspace or the pusher start (−0.3, 0) is within R + 2 cm of the slider;
 each N_F takes the first ``--limit`` accepted draws of the same random sequence. Goal:
 the origin; the pusher starts and ends at (−0.3, 0).
 
-Recorded per run: the planner's problem size (graph vertices and edges, PSD blocks and
-relaxed variables of the face-mode relaxations) and stage times (build, relax, round),
-and, from a separate build of the same graph, what the GCS relaxation really solves:
-the degree of every face vertex and the *copies* of its SDP (Drake's relaxation imposes
-a vertex's constraints on the perspective copy of its variables on every incident
-edge): PSD copies = Σ_face blocks_f · deg(f), likewise relaxed variables.
+Recorded per run: the graph's size counted before building (:mod:`contactplan.pushing.size`:
+vertices, edges, PSD blocks solved, predicted memory and time) and as built (``Plan.stats``),
+the stage times, the process's peak resident memory, the plan's bound, cost and gap and what
+the certificate states (max contacts, contact margin, knots per contact, constant cost per
+contact, bound kind). A run refused by the size limits is recorded with the refusal.
 
 Power laws y ≈ a·N_F^b are fitted by least squares on log y vs log N_F; relax time is
 also fitted against the problem size (t ≈ a·size^c). Writes
@@ -20,7 +19,7 @@ also fitted against the problem size (t ≈ a·size^c). Writes
 
 Usage::
 
-    python benchmarks/scaling_study.py [--faces 3 4 5 6 7 8 9 10] [--limit 3] [--workers 2] [--seed 0]
+    python benchmarks/scaling_study.py [--faces 3 4 5 6 7 8 9 10 11 12] [--limit 5] [--workers 1] [--seed 0] [--append]
 """
 
 from __future__ import annotations
@@ -31,6 +30,7 @@ import json
 import logging
 import math
 import os
+import resource
 import statistics
 import sys
 import time
@@ -46,7 +46,7 @@ BOX_AREA_M2 = 0.04
 PUSHER_START = (-0.3, 0.0)
 CLEARANCE_M = 0.02
 STAGES = ("build", "relax", "round", "total")
-SIZES = ("vertices", "edges", "psd_blocks", "relaxed_variables", "psd_block_copies", "relaxed_variable_copies")
+SIZES = ("vertices", "edges", "psd_blocks", "relaxed_variables", "psd_block_copies")
 
 log = logging.getLogger("scaling_study")
 
@@ -91,29 +91,28 @@ def start_poses(num_faces: int, count: int, seed: int, max_draws: int = 100_000)
 
 
 def graph_counts(problem) -> dict:
-    """Face-vertex degrees and SDP copies of the whole tree of ``problem`` (its branches hold
-    the same vertices once each, with their own copies of the routes)."""
-    from contactplan.pushing.build import build_tree
+    """Regions, their adjacency and the size estimate of ``problem``'s graph (nothing built)."""
     from contactplan.pushing.regions import region_adjacency
+    from contactplan.pushing.size import estimate_size
 
-    built = build_tree(problem)
-    mg = built.graph
-    degree = {f: 0 for f in mg.relaxations}
-    for u, v in mg.graph.edges:
-        for endpoint in (u, v):
-            if endpoint in degree:
-                degree[endpoint] += 1
-    copies = {f: mg.graph.program_copies(f) for f in mg.relaxations}
-    face_edges = sum(1 for u, v in mg.graph.edges if u in degree or v in degree)
     return {
-        "num_face_vertices": len(degree),
         "num_regions": len(problem.regions),
         "region_adjacent_pairs": len(region_adjacency(list(problem.regions))),
-        "face_degree_mean": statistics.fmean(degree.values()) if degree else 0.0,
-        "face_edges": face_edges,
-        "psd_block_copies": sum(mg.relaxations[f].num_psd_blocks * n for f, n in copies.items()),
-        "relaxed_variable_copies": sum(mg.relaxations[f].num_variables * n for f, n in copies.items()),
-        "graph_size": built.size.to_json(),
+        "estimate": estimate_size(problem).to_json(),
+    }
+
+
+def certificate_class(document: dict) -> dict:
+    """What the plan's lower bound covers and its kind (from ``plan.json``'s certificate)."""
+    cert = document.get("certificate") or {}
+    cls = cert.get("problem_class") or {}
+    return {
+        "max_contacts": cls.get("max_contacts"),
+        "contact_margin_m": cls.get("contact_margin_m"),
+        "knots_per_contact": cls.get("knots_per_contact"),
+        "contact_cost": (cls.get("cost_weights") or {}).get("contact_cost"),
+        "bound_kind": cert.get("bound_kind"),
+        "gap_variable": cert.get("gap_variable"),
     }
 
 
@@ -144,11 +143,13 @@ def run_one(num_faces: int, pose_index: int, pose: list[float], overrides: dict 
             lower_bound=plan.lower_bound,
             cost=plan.cost,
             gap=plan.gap,
+            certificate=certificate_class(plan.document),
             modes=[m for m in plan.modes if m.startswith("face")],
         )
     except Exception as exc:  # reported, never fatal
         entry.update(error=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc())
     entry["wall_s"] = time.perf_counter() - wall - entry.get("count_build_s", 0.0)
+    entry["peak_rss_gb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
     return entry
 
 
@@ -170,9 +171,10 @@ def fit_power_law(x, y) -> dict:
 def value(entry: dict, key: str) -> float | None:
     if key in STAGES:
         return (entry.get("times") or {}).get(key)
-    if key in ("psd_block_copies", "relaxed_variable_copies"):
-        return entry.get(key)
-    return (entry.get("problem_size") or entry.get("graph_size") or {}).get(key)
+    if key in ("psd_block_copies", "edges", "vertices") and not entry.get("problem_size"):
+        estimate = entry.get("estimate") or {}
+        return estimate.get({"psd_block_copies": "psd_blocks"}.get(key, key))
+    return (entry.get("problem_size") or {}).get(key)
 
 
 def fits(entries: list[dict]) -> dict:
@@ -181,7 +183,7 @@ def fits(entries: list[dict]) -> dict:
     built = [e for e in entries if value(e, "vertices") is not None]
     out = {f"{k}_vs_faces": fit_power_law([e["num_faces"] for e in ok], [value(e, k) for e in ok]) for k in STAGES}
     out.update({f"{k}_vs_faces": fit_power_law([e["num_faces"] for e in built], [value(e, k) for e in built]) for k in SIZES})
-    for size in ("edges", "psd_block_copies", "relaxed_variable_copies"):
+    for size in ("edges", "psd_block_copies"):
         out[f"relax_vs_{size}"] = fit_power_law([value(e, size) for e in ok], [value(e, "relax") for e in ok])
     return out
 
@@ -193,42 +195,48 @@ def per_faces(entries: list[dict]) -> list[dict]:
         ok = [e for e in group if e["success"]]
         counted = [e for e in group if "num_regions" in e]
         first = counted[0] if counted else {}
-        n_r = first.get("num_regions", n)
+        certificates = [e["certificate"] for e in ok]
         row = {
             "num_faces": n,
             "runs": len(group),
             "success": len(ok),
-            "num_regions": n_r,
+            "num_regions": first.get("num_regions", n),
             "region_adjacent_pairs": first.get("region_adjacent_pairs"),
-            "face_degree_mean": first.get("face_degree_mean"),
-            "num_face_vertices": first.get("num_face_vertices"),
+            "max_contacts": (first.get("estimate") or {}).get("max_contacts"),
             "wall_median_s": statistics.median([e["wall_s"] for e in group if "wall_s" in e]) if group else float("nan"),
+            "peak_rss_max_gb": max((e.get("peak_rss_gb", 0.0) for e in group), default=float("nan")),
+            "bound_kinds": sorted({c["bound_kind"] for c in certificates if c.get("bound_kind")}),
+            "contact_margin_m": certificates[0]["contact_margin_m"] if certificates else None,
+            "knots_per_contact": certificates[0]["knots_per_contact"] if certificates else None,
+            "contact_cost": certificates[0]["contact_cost"] if certificates else None,
         }
         for key in SIZES:
-            values = [value(e, key) for e in counted]
+            values = [value(e, key) for e in group if value(e, key) is not None]
             row[key] = statistics.median(values) if values else None
         for stage in STAGES:
             values = [value(e, stage) for e in ok]
             row[f"{stage}_median_s"] = statistics.median(values) if values else float("nan")
         row["gap_median"] = statistics.median([e["gap"] for e in ok]) if ok else float("nan")
+        row["gap_mean"] = statistics.fmean([e["gap"] for e in ok]) if ok else float("nan")
+        variable = [e["certificate"]["gap_variable"] for e in ok if e["certificate"].get("gap_variable") is not None]
+        row["gap_variable_mean"] = statistics.fmean(variable) if variable else float("nan")
         rows.append(row)
     return rows
 
 
 def markdown(rows: list[dict], fit: dict) -> str:
     head = (
-        "| N_F | ok / runs | N_R | adjacent region pairs | vertices"
-        " | edges | face vertices | face degree | PSD blocks | PSD copies in GCS | relaxed vars | relaxed-var copies "
-        "| build (s) | relax (s) | round (s) | wall incl. failures (s) | gap median |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "| N_F | ok / runs | K (max contacts) | N_R | adjacent region pairs | vertices | edges | PSD blocks solved "
+        "| build (s) | relax (s) | round (s) | end to end (s) | wall incl. failures (s) | peak memory (GB) "
+        "| gap median | gap mean | gap w/o constant, mean | bound kind |\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = [
-        f"| {r['num_faces']} | {r['success']}/{r['runs']} | {r['num_regions']} | {r['region_adjacent_pairs']} "
-        f"| {r['vertices']}"
-        f" | {r['edges']} | {r['num_face_vertices']} | {r['face_degree_mean']:.1f} | {r['psd_blocks']} "
-        f"| {r['psd_block_copies']} | {r['relaxed_variables']} | {r['relaxed_variable_copies']} "
-        f"| {r['build_median_s']:.2f} | {r['relax_median_s']:.2f} | {r['round_median_s']:.2f} | {r['wall_median_s']:.1f} "
-        f"| {100 * r['gap_median']:.1f} % |"
+        f"| {r['num_faces']} | {r['success']}/{r['runs']} | {r['max_contacts']} | {r['num_regions']} | {r['region_adjacent_pairs']} "
+        f"| {r['vertices']} | {r['edges']} | {r['psd_block_copies']} "
+        f"| {r['build_median_s']:.2f} | {r['relax_median_s']:.2f} | {r['round_median_s']:.2f} | {r['total_median_s']:.1f} "
+        f"| {r['wall_median_s']:.1f} | {r['peak_rss_max_gb']:.2f} "
+        f"| {100 * r['gap_median']:.1f} % | {100 * r['gap_mean']:.1f} % | {100 * r['gap_variable_mean']:.1f} % | {', '.join(r['bound_kinds'])} |"
         for r in rows
     ]
     fit_lines = ["| quantity | exponent b | a | R² | points |", "|---|---|---|---|---|"]
@@ -238,37 +246,25 @@ def markdown(rows: list[dict], fit: dict) -> str:
 
 
 def explanation(rows: list[dict], fit: dict) -> str:
-    """Why the relax-time exponent is not 2, with the measured numbers filled in."""
+    """What the gaps certify, and the exponents, with the measured numbers filled in."""
     b = {k: fit[k]["b"] for k in fit}
-    adj = ", ".join(f"{r['num_faces']}: {r['region_adjacent_pairs']}" for r in rows)
-    faces = ", ".join(f"{r['num_faces']}: {r['num_face_vertices']}" for r in rows)
-    counting = f"""*Counting the graph* (the tree of contact histories). With K contacts there are
-Σ_k N_F (N_F − 1)^(k−1) contact histories (K = 2: N_F²), each with a final face vertex and,
-below K, a going one, so the face vertices grow like N_F^K (measured: {faces}); each carries its
-SDP on its single outgoing edge, so the PSD blocks solved grow the same way. Every going and
-final vertex also owns a trie of region vertices over the routes round the slider, and the
-routes multiply because the regions in front of the faces of a regular polygon overlap for all
-but nearly opposite faces (adjacent region pairs, measured: {adj}). Fitted exponents: vertices
-{b['vertices_vs_faces']:.2f}, edges {b['edges_vs_faces']:.2f}."""
+    first = next((r for r in rows if r["contact_margin_m"] is not None), None)
+    if first is None:
+        return ""
+    ks = ", ".join(f"{r['num_faces']}: {r['max_contacts']}" for r in rows)
     return f"""
-## Why the exponent is not 2
+**What the gaps certify.** Each gap is (cost − lb)/lb of the plan against the bound of its
+certificate: plans of at most K sticking contacts (K per N_F: {ks}; the automatic K is the
+largest ≤ 3 with at most 128 contact histories), the contact point {first['contact_margin_m']} m
+from the face ends, {first['knots_per_contact']} knots per contact, routes at most 1 region longer
+than the shortest, constant cost {first['contact_cost']} per contact included (the column "w/o
+constant" removes it from both), bound kind as in the last column (`dual`: the relaxation's dual
+objective corrected for its residuals). The gaps at different N_F certify different problem
+classes where K differs. The certificate covers the polygon, not a disc it approximates.
 
-{counting}
-Drake's GCS relaxation imposes a vertex's constraints on the perspective copy of its
-variables on *every incident edge* (a vertex of the tree: on its outgoing edges only), so the
-SDP actually solved contains Σ_f blocks_f · copies(f) PSD blocks — exponent {b['psd_block_copies_vs_faces']:.2f} in N_F — where the vertex-level count
-(``psd_blocks`` in ``Plan.stats``) has exponent {b['psd_blocks_vs_faces']:.2f}. The free-motion vertices
-and the edges add linear and second-order-cone constraints on top (edges: exponent
-{b['edges_vs_faces']:.2f}).
-
-*Interior-point cost.* Every Clarabel iteration factorizes a KKT system whose dimension is the
-number of variables plus constraints of all these copies, so the cost per iteration grows
-super-linearly in the size. Measured relax time vs size: t ∝ edges^{b['relax_vs_edges']:.2f},
-t ∝ (PSD copies)^{b['relax_vs_psd_block_copies']:.2f}, t ∝ (relaxed-variable copies)^{b['relax_vs_relaxed_variable_copies']:.2f}.
-Together: relax time ∝ N_F^{b['relax_vs_faces']:.2f} over this range, not N_F²: "O(N_F²)" counts
-modes, not the size of the program the relaxation of this graph solves. The time fits use
-the successful runs only (see the R² and point counts above); runs whose relaxation failed
-count in the wall-time column.
+Fitted exponents in N_F: relax time {b['relax_vs_faces']:.2f}, end to end {b['total_vs_faces']:.2f},
+edges {b['edges_vs_faces']:.2f}, PSD blocks solved {b['psd_block_copies_vs_faces']:.2f}; relax time vs
+edges {b['relax_vs_edges']:.2f}, vs PSD blocks solved {b['relax_vs_psd_block_copies']:.2f}.
 """
 
 
@@ -284,7 +280,7 @@ def plot(entries: list[dict], fit: dict, path: Path) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
     for ax, keys, ylabel in (
         (axes[0], ("build", "relax", "round"), "time (s)"),
-        (axes[1], ("vertices", "edges", "psd_blocks", "psd_block_copies", "relaxed_variable_copies"), "count"),
+        (axes[1], ("vertices", "edges", "psd_blocks", "psd_block_copies"), "count"),
     ):
         for key in keys:
             pts = [(e["num_faces"], value(e, key)) for e in (ok if key in STAGES else entries) if value(e, key)]
@@ -310,19 +306,25 @@ def plot(entries: list[dict], fit: dict, path: Path) -> None:
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--faces", type=int, nargs="*", default=list(range(3, 11)), help="values of N_F")
+    parser.add_argument("--faces", type=int, nargs="*", default=list(range(3, 13)), help="values of N_F")
     parser.add_argument("--limit", type=int, default=5, help="start poses per N_F")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--out-dir", type=Path, default=HERE / "results")
     parser.add_argument("--tag", default="scaling_study")
     parser.add_argument("--config-json", default="{}", help="PushingConfig overrides as JSON")
+    parser.add_argument("--append", action="store_true",
+                        help="keep the runs already in the results file (run the study in chunks of N_F values)")
     args = parser.parse_args(argv)
     setup_run()
     started = time.time()
     overrides = json.loads(args.config_json)
     config = config_record(overrides)
-    tasks = [(n, k, pose) for n in args.faces for k, pose in enumerate(start_poses(n, args.limit, args.seed))]
+    kept = []
+    if args.append and (args.out_dir / f"{args.tag}.json").exists():
+        kept = json.loads((args.out_dir / f"{args.tag}.json").read_text())["entries"]
+    done = {(e["num_faces"], e["pose_index"]) for e in kept}
+    tasks = [(n, k, pose) for n in args.faces for k, pose in enumerate(start_poses(n, args.limit, args.seed)) if (n, k) not in done]
     # Largest first, so the long runs overlap with the short ones.
     tasks.sort(key=lambda t: -t[0])
     log.info("%d runs (N_F in %s, %d poses each) on %d worker(s)", len(tasks), args.faces, args.limit, args.workers)
@@ -335,16 +337,17 @@ def main(argv: list[str] | None = None) -> int:
         n, k, _ = task
         t = entry.get("times") or {}
         log.info("N_F=%2d pose %d: %s, relax %.1f s, %s edges", n, k, "ok" if entry["success"] else f"FAILED ({entry['error']})",
-                 t.get("relax", float("nan")), entry.get("graph_size", {}).get("edges"))
+                 t.get("relax", float("nan")), (entry.get("estimate") or {}).get("edges"))
 
     partial = Checkpoint(args.out_dir / f"{args.tag}.partial.jsonl")
     jobs = [(task, (*task, overrides)) for task in tasks]
-    entries = run_in_workers(run_one, jobs, args.workers, partial, "scaling study", crashed, report)
+    entries = kept + run_in_workers(run_one, jobs, args.workers, partial, "scaling study", crashed, report)
     entries.sort(key=lambda e: (e["num_faces"], e["pose_index"]))
     rows, fit = per_faces(entries), fits(entries)
     meta = run_meta(argv, args.workers, started)
     drift = source_drift(meta, entries)
-    meta.update(config_overrides=overrides, config=config, faces=args.faces, poses_per_face_count=args.limit, seed=args.seed, slider_area_m2=BOX_AREA_M2)
+    faces = sorted({e["num_faces"] for e in entries})
+    meta.update(config_overrides=overrides, config=config, faces=faces, poses_per_face_count=args.limit, seed=args.seed, slider_area_m2=BOX_AREA_M2)
     out = args.out_dir
     out.mkdir(parents=True, exist_ok=True)
     stem = out / args.tag
@@ -352,8 +355,8 @@ def main(argv: list[str] | None = None) -> int:
         json.dumps({"meta": meta, "per_faces": rows, "fits": fit, "entries": entries}, indent=1, default=float)
     )
     cols = ["num_faces", "pose_index", "success", "vertices", "edges", "psd_blocks", "relaxed_variables",
-            "psd_block_copies", "relaxed_variable_copies", "face_degree_mean", "num_regions", "region_adjacent_pairs",
-            "build", "relax", "round", "total", "gap", "error"]
+            "psd_block_copies", "num_regions", "region_adjacent_pairs", "build", "relax", "round", "total", "wall_s",
+            "peak_rss_gb", "gap", "error"]
     with open(stem.with_suffix(".csv"), "w", newline="") as fh:
         writer = csv.writer(fh)
         writer.writerow(cols)

@@ -59,8 +59,8 @@ def add_parser(sub) -> None:
         help="relax the tree as one graph per sequence of its first N contacts (default 2; 0: the whole tree at once, slower and looser)",
     )
     limits = p.add_argument_group("size limits", "the graph is counted before it is built; above a limit the problem is refused (exit 2)")
-    limits.add_argument("--max-psd-blocks", type=int, default=None, metavar="N", help="PSD blocks the relaxation solves (default 20000)")
-    limits.add_argument("--max-memory-gb", type=float, default=None, metavar="G", help="predicted peak memory (default 8)")
+    limits.add_argument("--max-psd-blocks", type=int, default=None, metavar="N", help="PSD blocks the relaxation solves (default 10000)")
+    limits.add_argument("--max-memory-gb", type=float, default=None, metavar="G", help="predicted peak memory (default 4)")
     limits.add_argument("--max-time-s", type=float, default=None, metavar="S", help="predicted build + relax time (default: none)")
     limits.add_argument("--no-size-limits", action="store_true", help="build whatever the options ask for")
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the animation")

@@ -129,7 +129,9 @@ class ModelOptions:
 @dataclass(frozen=True)
 class SizeLimits:
     """Largest graph the build stage makes (:func:`~contactplan.pushing.size.check_size`):
-    above any limit the problem is refused before anything is built. None: no limit.
+    above any limit the problem is refused before anything is built. None: no limit. The
+    defaults admit every public slider and regular polygons up to 16 faces (at most 1.2 GB
+    predicted) and refuse, e.g., a 24-gon (7.9 GB predicted) and a 40-gon.
 
     Attributes:
         max_psd_blocks: PSD blocks the relaxation solves (face blocks times their copies).
@@ -138,9 +140,9 @@ class SizeLimits:
         max_time_s: predicted build + relax time (s).
     """
 
-    max_psd_blocks: int | None = 20_000
+    max_psd_blocks: int | None = 10_000
     max_edges: int | None = None
-    max_memory_gb: float | None = 8.0
+    max_memory_gb: float | None = 4.0
     max_time_s: float | None = None
 
     def __post_init__(self) -> None:

@@ -8,14 +8,18 @@ microseconds per edge. A face vertex relaxed with band sparsity has knots − 1 
 localized; it imposes them on each outgoing edge (:meth:`ConvexGraph.program_copies`).
 
 Memory and time are predicted from these counts by a model fitted on measurements of the
-planner (``benchmarks/size_model.py``, numbers in ``benchmarks/RESULTS.md``, section
-"Graph size before building"):
+planner's build and relax stages (``benchmarks/size_model.py``: 13 graphs from 254 to 54 140
+edges, regular 3- to 10-gons and the shipped sliders, default options, 2-core VM shared with
+other jobs; numbers in ``benchmarks/RESULTS.md``, "Graph size before building"):
 
-    memory_GB ≈ m_0 + m_e · E + m_p · P,        time_s ≈ t_e · E + t_p · P^β,
+    memory_GB ≈ m_0 + m_e · E + m_p · P      (peak resident memory, least squares),
+    time_s ≈ t_e · E + t_p · P               (build + relax, least relative squares),
 
 E the edges of all branches, P the PSD blocks solved (both counted, not fitted). The
-coefficients are :data:`MEMORY_MODEL` and :data:`TIME_MODEL`; the prediction is within the
-factor :data:`MODEL_FACTOR` of the measurements it was fitted on.
+coefficients are :data:`MEMORY_MODEL` and :data:`TIME_MODEL`. On the graphs they were fitted
+on, the predicted memory was within ±15 % of the measured one and the predicted time within a
+factor :data:`TIME_FACTOR` (time was measured on a loaded machine); rounding and refinement
+are not predicted.
 
 :func:`check_size` refuses a problem whose estimate exceeds the build stage's
 :class:`~contactplan.pushing.config.SizeLimits` with one :class:`~contactplan.errors.InputError`
@@ -38,14 +42,15 @@ from contactplan.pushing.problem import PushingProblem
 
 log = logging.getLogger(__name__)
 
-MEMORY_MODEL = {"base_gb": 0.35, "per_edge_gb": 2.0e-5, "per_psd_block_gb": 1.0e-4}
+MEMORY_MODEL = {"base_gb": 0.17, "per_edge_gb": 2.49e-5, "per_psd_block_gb": 2.3e-4}
 """memory_GB ≈ base + per_edge · E + per_psd_block · P (module docstring)."""
 
-TIME_MODEL = {"per_edge_s": 1.0e-3, "per_psd_block_s": 5.0e-3, "psd_exponent": 1.0}
-"""time_s ≈ per_edge · E + per_psd_block · P^psd_exponent (module docstring)."""
+TIME_MODEL = {"per_edge_s": 1.41e-3, "per_psd_block_s": 0.040}
+"""time_s ≈ per_edge · E + per_psd_block · P (module docstring)."""
 
-MODEL_FACTOR = 3.0
-"""The predicted memory and time were within this factor of the measured ones."""
+MEMORY_FACTOR = 1.15
+TIME_FACTOR = 2.2
+"""The predicted memory and time were within these factors of the measured ones."""
 
 
 @dataclass(frozen=True)
@@ -94,7 +99,7 @@ def predicted_memory_gb(edges: int, psd_blocks: int) -> float:
 
 def predicted_time_s(edges: int, psd_blocks: int) -> float:
     t = TIME_MODEL
-    return t["per_edge_s"] * edges + t["per_psd_block_s"] * psd_blocks ** t["psd_exponent"]
+    return t["per_edge_s"] * edges + t["per_psd_block_s"] * psd_blocks
 
 
 class _Stop(Exception):
