@@ -135,11 +135,24 @@ def _parse(argv):
     return parser.parse_args(argv)
 
 
+def test_the_automatic_route_slack_is_1_unless_the_routes_multiply():
+    box = PushingProblem(standard_slider("box"), [-0.15, 0.05, 1.2], [0, 0, 0])
+    tee = PushingProblem(standard_slider("tee"), [0.1, 0.1, 1.0], [0, 0, 0])
+    assert (box.route_slack, box.max_contacts, tee.route_slack, tee.max_contacts) == (1, 3, 1, 2)
+    many = PushingProblem(ngon(12), [0.12, 0.08, 0.6], [0, 0, 0])
+    assert many.max_contacts == 2 and many.route_slack == 0
+    assert estimate_size(many, route_slack=1).edges > many.config.model.auto_slack_edges
+    assert estimate_size(many).edges < estimate_size(many, route_slack=1).edges / 5
+    fixed = PushingProblem(ngon(12), [0.12, 0.08, 0.6], [0, 0, 0], config=PushingConfig(model=ModelOptions(route_slack=1, max_contacts=1)))
+    assert (fixed.route_slack, fixed.max_contacts) == (1, 1)
+
+
 @pytest.mark.slow
 def test_a_12_gon_plans_and_passes_the_checker():
-    problem = PushingProblem(ngon(12), [0.12, 0.08, 0.6], [0, 0, 0], config=PushingConfig(model=ModelOptions()))
+    problem = PushingProblem(ngon(12), [0.12, 0.08, 0.6], [0, 0, 0])
     plan = PushingPlanner().plan(problem)
     assert check_plan(plan.document) == []
     assert 0 < plan.lower_bound <= plan.cost + 1e-6
     assert plan.stats["size_estimate"]["edges"] == plan.stats["problem_size"]["edges"]
-    assert plan.document["certificate"]["problem_class"]["max_contacts"] == plan.stats["problem_size"]["max_contacts"]
+    stated = plan.document["certificate"]["problem_class"]
+    assert (stated["max_contacts"], stated["route_slack"]) == (2, 0)

@@ -31,6 +31,10 @@ def add_parser(sub) -> None:
         "--max-contacts", type=int, default=None, help="face contacts a plan may make (default: 3, or 2 for sliders with many faces)"
     )
     p.add_argument(
+        "--route-slack", type=int, default=None, metavar="N",
+        help="pusher routes at most N regions longer than the shortest (default 1; 0: far fewer region vertices on sliders with many faces)",
+    )
+    p.add_argument(
         "--improve", type=int, default=None, metavar="N",
         help="rounds of looking for a cheaper plan while its gap exceeds 35 %% (default 1; 0: keep the first plan)",
     )
@@ -85,7 +89,7 @@ def push_config(args):
     if args.no_size_limits:
         limits = dict.fromkeys(("max_psd_blocks", "max_edges", "max_memory_gb", "max_time_s"))
     stages = {
-        "model": _given(max_contacts=args.max_contacts),
+        "model": _given(max_contacts=args.max_contacts, route_slack=args.route_slack),
         "build": _given(
             branch_depth=args.branch_depth,
             localize=args.localize,

@@ -85,10 +85,14 @@ class ModelOptions:
         free_steps: straight pusher steps per collision-free region in non-collision modes.
         max_contacts: face contacts a plan may make. None: the largest K ≤ 3 whose tree of
             contact histories, Σ_{k ≤ K} F (F − 1)^{k−1} for F touchable faces, has at most
-            ``max_histories`` histories (resolved per slider by the problem).
+            ``max_histories`` histories, and at least 2 (one contact reaches few goals; resolved
+            per slider by the problem).
         max_histories: size limit of the automatic ``max_contacts``.
         route_slack: regions a pusher route may have beyond the fewest needed to go around
-            the slider.
+            the slider. None: 1, or 0 where the graph with 1 would have more than
+            ``auto_slack_edges`` edges (sliders with many faces, whose regions overlap so
+            that the routes multiply; resolved per problem).
+        auto_slack_edges: size limit of the automatic ``route_slack``.
         workspace_m: side of the square workspace centred at the origin (m).
         max_step_rotation_rad: largest slider rotation between two knots (rad, in (0, π/2)).
         max_step_translation_m: largest slider translation between two knots (m).
@@ -104,7 +108,8 @@ class ModelOptions:
     free_steps: int = 2
     max_contacts: int | None = None
     max_histories: int = 128
-    route_slack: int = 1
+    route_slack: int | None = None
+    auto_slack_edges: int = 20_000
     workspace_m: float = 0.6
     max_step_rotation_rad: float = math.pi / 3
     max_step_translation_m: float = 0.2
@@ -118,7 +123,8 @@ class ModelOptions:
         integer_at_least(owner, "free_steps", self.free_steps, 1)
         integer_at_least(owner, "max_contacts", self.max_contacts, 1, optional=True)
         integer_at_least(owner, "max_histories", self.max_histories, 1)
-        integer_at_least(owner, "route_slack", self.route_slack, 0)
+        integer_at_least(owner, "route_slack", self.route_slack, 0, optional=True)
+        integer_at_least(owner, "auto_slack_edges", self.auto_slack_edges, 1)
         for name in ("workspace_m", "max_step_translation_m", "pusher_speed_mps"):
             positive(owner, name, getattr(self, name))
         non_negative(owner, "contact_margin_m", self.contact_margin_m)

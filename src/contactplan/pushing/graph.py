@@ -155,16 +155,20 @@ class TreeBuilder:
             contact point.
         graph: start an empty graph (False: only the regions, routes and face modes, for
             counting).
+        route_slack: the routes' slack (default: the problem's).
 
     Raises:
         InputError: the pusher's start or goal lies in no collision-free region.
     """
 
-    def __init__(self, problem: PushingProblem, options: BuildOptions, localized: bool, graph: bool = True) -> None:
+    def __init__(
+        self, problem: PushingProblem, options: BuildOptions, localized: bool, graph: bool = True, route_slack: int | None = None
+    ) -> None:
         rho = problem.rho
         self.problem, self.options, self.localized = problem, options, localized
         self.model = problem.config.model
         self.count = problem.max_contacts
+        self.route_slack = problem.route_slack if route_slack is None else route_slack
         self.half_ws = 0.5 * self.model.workspace_m / rho
         self.regions = [_scaled_region(r, rho) for r in problem.regions]
         self.region_of_face = {f: k for k, r in enumerate(self.regions) for f in r.faces}
@@ -303,7 +307,7 @@ class TreeBuilder:
         merge. Returns {route: vertex name}.
         """
         g = self.mg.graph
-        routes = self.routes(root, self.model.route_slack)
+        routes = self.routes(root, self.route_slack)
         useful = {r[:n] for r in routes if r[-1] in targets for n in range(1, len(r) + 1)}
         names: dict[tuple[int, ...], str] = {}
         for route in sorted(useful, key=len):

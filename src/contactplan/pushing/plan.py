@@ -187,7 +187,7 @@ def problem_class(problem: PushingProblem) -> dict:
         "contact_margin_m": model.contact_margin_m,
         "knots_per_contact": model.knots_per_contact,
         "free_steps": model.free_steps,
-        "route_slack": model.route_slack,
+        "route_slack": problem.route_slack,
         "max_step_rotation_rad": model.max_step_rotation_rad,
         "max_step_translation_m": model.max_step_translation_m,
         "workspace_m": model.workspace_m,

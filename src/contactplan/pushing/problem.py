@@ -135,9 +135,23 @@ class PushingProblem:
     def max_contacts(self) -> int:
         """The contacts a plan may make: ``model.max_contacts``, or where that is None the
         largest K ≤ 3 whose tree has at most ``model.max_histories`` contact histories
-        (:func:`face_histories` of the :attr:`contact_faces`)."""
+        (:func:`face_histories` of the :attr:`contact_faces`), and at least 2."""
         model = self.config.model
         if model.max_contacts is not None:
             return model.max_contacts
-        fitting = [k for k in (1, 2, 3) if face_histories(len(self.contact_faces), k) <= model.max_histories]
-        return max(fitting, default=1)
+        fitting = [k for k in (2, 3) if face_histories(len(self.contact_faces), k) <= model.max_histories]
+        return max(fitting, default=2)
+
+    @cached_property
+    def route_slack(self) -> int:
+        """Regions a pusher route may have beyond the fewest: ``model.route_slack``, or where
+        that is None 1, and 0 where the graph with 1 (counted,
+        :func:`~contactplan.pushing.size.estimate_size`) has more than
+        ``model.auto_slack_edges`` edges."""
+        model = self.config.model
+        if model.route_slack is not None:
+            return model.route_slack
+        from contactplan.pushing.size import estimate_size
+
+        counted = estimate_size(self, self.config.build, cap_edges=model.auto_slack_edges, route_slack=1)
+        return 1 if counted.complete else 0

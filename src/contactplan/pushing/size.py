@@ -146,7 +146,7 @@ class _Counter:
         """(last region, parent index, length) of every route from ``root``; parents come
         before their children (the search is prefix-closed)."""
         if root not in self._route_arrays:
-            routes = self.b._find_routes(root, self.b.model.route_slack, self.cap)
+            routes = self.b._find_routes(root, self.b.route_slack, self.cap)
             if len(routes) > self.cap:
                 raise _Stop
             index = {r: i for i, r in enumerate(routes)}
@@ -228,9 +228,12 @@ def face_psd_blocks(problem: PushingProblem, options: BuildOptions, localized: b
     return blocks * (2 if localized else 1)
 
 
-def estimate_size(problem: PushingProblem, options: BuildOptions | None = None, cap_edges: float = float("inf")) -> SizeEstimate:
-    """Count the graph ``build(problem, options)`` would make (module docstring); stop
-    once more than ``cap_edges`` edges are counted (or routes found in one trie).
+def estimate_size(
+    problem: PushingProblem, options: BuildOptions | None = None, cap_edges: float = float("inf"), route_slack: int | None = None
+) -> SizeEstimate:
+    """Count the graph ``build(problem, options)`` would make (module docstring), with
+    ``route_slack`` if given instead of the problem's; stop once more than ``cap_edges``
+    edges are counted (or routes found in one trie).
 
     Raises:
         InputError: as :func:`~contactplan.pushing.build.build` (no touchable face, a pusher
@@ -239,7 +242,7 @@ def estimate_size(problem: PushingProblem, options: BuildOptions | None = None, 
     options = options or problem.config.build
     started = time.perf_counter()
     blocks = face_psd_blocks(problem, options, options.localize == "all")
-    builder = TreeBuilder(problem, options, localized=False, graph=False)
+    builder = TreeBuilder(problem, options, localized=False, graph=False, route_slack=route_slack)
     counter = _Counter(builder, cap_edges)
     depth = min(options.branch_depth, builder.count)
     sequences = _branch_sequences(counter.faces, depth) if depth else [((), False)]
@@ -303,10 +306,10 @@ def shrinking_options(problem: PushingProblem, options: BuildOptions, estimate: 
     found = []
     if estimate.max_contacts > 1:
         found.append(f"--max-contacts {estimate.max_contacts - 1} (now {estimate.max_contacts})")
-    if options.branch_depth > 0:
-        found.append(f"--branch-depth 0 (one graph; its branches now copy the routes {estimate.branches} times)")
-    if problem.config.model.route_slack > 0:
-        found.append(f"ModelOptions.route_slack 0 (now {problem.config.model.route_slack})")
+    if options.branch_depth > 0 and estimate.branches > 1:
+        found.append(f"--branch-depth 0 (one graph; its {estimate.branches} branches copy the routes)")
+    if problem.route_slack > 0:
+        found.append(f"--route-slack 0 (now {problem.route_slack})")
     if options.localize == "all":
         found.append("--localize lazily")
     return found
