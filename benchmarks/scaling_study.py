@@ -45,7 +45,7 @@ HERE = Path(__file__).resolve().parent
 BOX_AREA_M2 = 0.04
 PUSHER_START = (-0.3, 0.0)
 CLEARANCE_M = 0.02
-STAGES = ("build", "relax", "round", "total")
+STAGES = ("build", "relax", "round", "refine", "total")
 SIZES = ("vertices", "edges", "psd_blocks", "relaxed_variables", "psd_block_copies")
 
 log = logging.getLogger("scaling_study")
@@ -227,14 +227,14 @@ def per_faces(entries: list[dict]) -> list[dict]:
 def markdown(rows: list[dict], fit: dict) -> str:
     head = (
         "| N_F | ok / runs | K (max contacts) | N_R | adjacent region pairs | vertices | edges | PSD blocks solved "
-        "| build (s) | relax (s) | round (s) | end to end (s) | wall incl. failures (s) | peak memory (GB) "
+        "| build (s) | relax (s) | round (s) | refine (s) | end to end (s) | wall incl. failures (s) | peak memory (GB) "
         "| gap median | gap mean | gap w/o constant, mean | bound kind |\n"
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = [
         f"| {r['num_faces']} | {r['success']}/{r['runs']} | {r['max_contacts']} | {r['num_regions']} | {r['region_adjacent_pairs']} "
         f"| {r['vertices']} | {r['edges']} | {r['psd_block_copies']} "
-        f"| {r['build_median_s']:.2f} | {r['relax_median_s']:.2f} | {r['round_median_s']:.2f} | {r['total_median_s']:.1f} "
+        f"| {r['build_median_s']:.2f} | {r['relax_median_s']:.2f} | {r['round_median_s']:.2f} | {r['refine_median_s']:.2f} | {r['total_median_s']:.1f} "
         f"| {r['wall_median_s']:.1f} | {r['peak_rss_max_gb']:.2f} "
         f"| {100 * r['gap_median']:.1f} % | {100 * r['gap_mean']:.1f} % | {100 * r['gap_variable_mean']:.1f} % | {', '.join(r['bound_kinds'])} |"
         for r in rows
@@ -279,7 +279,7 @@ def plot(entries: list[dict], fit: dict, path: Path) -> None:
     faces = np.array(sorted({e["num_faces"] for e in entries}), float)
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
     for ax, keys, ylabel in (
-        (axes[0], ("build", "relax", "round"), "time (s)"),
+        (axes[0], ("build", "relax", "round", "refine", "total"), "time (s)"),
         (axes[1], ("vertices", "edges", "psd_blocks", "psd_block_copies"), "count"),
     ):
         for key in keys:

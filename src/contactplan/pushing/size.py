@@ -1,16 +1,21 @@
 """The size of the graph the build stage would make, counted before anything is built.
 
-:func:`estimate_size` wires the tree of contact histories (:class:`~contactplan.pushing.graph.TreeBuilder`,
-as branches where ``branch_depth`` ≥ 1) into a tally instead of a graph: no program is made
-or relaxed, so vertices, edges and the PSD blocks the relaxation solves are exact and cost
-microseconds per edge. A face vertex relaxed with band sparsity has knots − 1 PSD blocks
-(one per pair of knots; one with dense sparsity), twice as many with the contact point
-localized; it imposes them on each outgoing edge (:meth:`ConvexGraph.program_copies`).
+:func:`estimate_size` counts what :meth:`~contactplan.pushing.graph.TreeBuilder.wire_tree`
+adds to each branch (or to the whole tree where ``branch_depth`` is 0) without making or
+relaxing a program: each route trie is counted once per (root region, target regions) from
+its routes, each contact history once per (face, depth, faces the branch still requires),
+so vertices, edges and PSD blocks solved are exact (equal to the built
+:class:`~contactplan.pushing.build.GraphSize`) and the count takes milliseconds for the public
+sliders and about a second for a 40-gon. A face vertex relaxed with band sparsity has
+knots − 1 PSD blocks (one per pair of knots; one with dense sparsity), twice as many with the
+contact point localized up front, imposed on each outgoing edge
+(:meth:`~contactplan.gcs.graph.ConvexGraph.program_copies`); lazy localizing adds blocks later
+and is not counted.
 
 Memory and time are predicted from these counts by a model fitted on measurements of the
 planner's build and relax stages (``benchmarks/size_model.py``: 13 graphs from 254 to 54 140
 edges, regular 3- to 10-gons and the shipped sliders, default options, 2-core VM shared with
-other jobs; numbers in ``benchmarks/RESULTS.md``, "Graph size before building"):
+other jobs; numbers in ``benchmarks/RESULTS.md``, "Scaling with the number of faces"):
 
     memory_GB ≈ m_0 + m_e · E + m_p · P      (peak resident memory, least squares),
     time_s ≈ t_e · E + t_p · P               (build + relax, least relative squares),
