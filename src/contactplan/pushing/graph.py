@@ -153,16 +153,22 @@ class TreeBuilder:
         options: the build options (relaxation, pose moments).
         localized: whether the face modes' relaxations get the localizing matrices of their
             contact point.
+        graph: start an empty graph (False: only the regions, routes and face modes, for
+            counting).
+        route_slack: the routes' slack (default: the problem's).
 
     Raises:
         InputError: the pusher's start or goal lies in no collision-free region.
     """
 
-    def __init__(self, problem: PushingProblem, options: BuildOptions, localized: bool) -> None:
+    def __init__(
+        self, problem: PushingProblem, options: BuildOptions, localized: bool, graph: bool = True, route_slack: int | None = None
+    ) -> None:
         rho = problem.rho
         self.problem, self.options, self.localized = problem, options, localized
         self.model = problem.config.model
         self.count = problem.max_contacts
+        self.route_slack = problem.route_slack if route_slack is None else route_slack
         self.half_ws = 0.5 * self.model.workspace_m / rho
         self.regions = [_scaled_region(r, rho) for r in problem.regions]
         self.region_of_face = {f: k for k, r in enumerate(self.regions) for f in r.faces}
@@ -171,6 +177,7 @@ class TreeBuilder:
         tgt = problem.port_value(problem.goal, problem.pusher_goal)
         self.ports = {"start": src, "goal": tgt}
         self._cache = ProgramCache()
+        self._routes: dict[tuple[int, int], list[tuple[int, ...]]] = {}
         self.faces = face_modes(problem)
         self._relaxed: dict[tuple, tuple[FaceContactMode, object, VertexProgram]] = {}
         self._free: dict[tuple[int, str | None], tuple[NonCollisionMode, VertexProgram]] = {}
@@ -183,7 +190,8 @@ class TreeBuilder:
                     f"pusher {label} {point.tolist()} lies in no collision-free region "
                     f"of the slider at its {label} pose (too close to a corner?)."
                 )
-        self.new_graph()
+        if graph:
+            self.new_graph()
 
     def new_graph(self) -> None:
         """Start an empty graph holding the source and the target."""
@@ -261,7 +269,15 @@ class TreeBuilder:
 
         A path too long for its end region is too long for every extension of it
         (shortest distances grow by at most one per region), so the search prunes there.
+        Computed once per (start, slack).
         """
+        key = (start, slack)
+        if key not in self._routes:
+            self._routes[key] = self._find_routes(start, slack)
+        return self._routes[key]
+
+    def _find_routes(self, start: int, slack: int, limit: float = float("inf")) -> list[tuple[int, ...]]:
+        """:meth:`routes`, uncached; stops once more than ``limit`` routes are found."""
         neighbours: dict[int, list[int]] = {k: [] for k in range(len(self.regions))}
         for k, l in self.adjacency:
             neighbours[k].append(l)
@@ -276,12 +292,11 @@ class TreeBuilder:
                         reached.append(l)
             frontier = reached
         found, stack = [], [(start,)]
-        while stack:
+        while stack and len(found) <= limit:
             path = stack.pop()
-            if len(path) > distance[path[-1]] + slack:
-                continue
             found.append(path)
-            stack.extend(path + (l,) for l in neighbours[path[-1]] if l not in path)
+            n = len(path) + 1
+            stack.extend(path + (l,) for l in neighbours[path[-1]] if n <= distance[l] + slack and l not in path)
         return found
 
     def trie(self, source: str | list[str], root: int, targets: set[int], tag: str, pose: str | None = None) -> dict[tuple[int, ...], str]:
@@ -292,7 +307,7 @@ class TreeBuilder:
         merge. Returns {route: vertex name}.
         """
         g = self.mg.graph
-        routes = self.routes(root, self.model.route_slack)
+        routes = self.routes(root, self.route_slack)
         useful = {r[:n] for r in routes if r[-1] in targets for n in range(1, len(r) + 1)}
         names: dict[tuple[int, ...], str] = {}
         for route in sorted(useful, key=len):
