@@ -229,6 +229,24 @@ def solve_relaxation(
                 f"clarabel failed on the GCS relaxation with status {solution.solver_status} after {attempts} attempts, and through Drake too",
                 solver="clarabel", status=solution.status,
             ) from None
+    solution, certificate, attempts = _tightened(relaxation, solution, choice, tolerance, attempts)
+    if not np.isfinite(certificate.bound):
+        raise SolverError("the GCS relaxation's dual iterate certifies no bound (a reduced cost of the wrong sign on an unbounded variable)", solver="clarabel", status=solution.status)
+    flows = dict.fromkeys(graph.edges, 0.0)
+    phi = np.clip(solution.x[relaxation.box.phi], 0.0, 1.0)
+    flows.update(zip(relaxation.edges, map(float, phi)))
+    elapsed = time.perf_counter() - start
+    log.info("GCS relaxation: lower bound %.6g (dual, correction %.1e) in %.2f s (clarabel %s)", certificate.bound, certificate.correction, elapsed, solution.solver_status)
+    return RelaxedSolution(
+        certificate.bound, flows, solution, elapsed, solution.status, BoundKind.DUAL, solution.primal_objective,
+        certificate.dual_objective, certificate.correction, certificate.projection, "clarabel", tolerance, attempts,
+    )
+
+
+def _tightened(relaxation: RelaxationProgram, solution: ConicSolution, choice: SolverChoice, tolerance: float, attempts: int):
+    """(solution, certificate, attempts): an inexact ``solution`` solved again with the other
+    settings of :data:`_RETRIES` while its dual bound lies more than :data:`RETRY_LOOSENESS`
+    below its primal objective, keeping the highest certified bound."""
     certificate = dual_bound(relaxation, solution.z)
     base = _wheel_settings(choice)
     for label, settings in _RETRIES[1:] if solution.status is SolveStatus.INACCURATE else ():
@@ -243,17 +261,7 @@ def solve_relaxation(
                 solution, certificate = again, second
         if solution.status is SolveStatus.OPTIMAL:
             break
-    if not np.isfinite(certificate.bound):
-        raise SolverError("the GCS relaxation's dual iterate certifies no bound (a reduced cost of the wrong sign on an unbounded variable)", solver="clarabel", status=solution.status)
-    flows = dict.fromkeys(graph.edges, 0.0)
-    phi = np.clip(solution.x[relaxation.box.phi], 0.0, 1.0)
-    flows.update(zip(relaxation.edges, map(float, phi)))
-    elapsed = time.perf_counter() - start
-    log.info("GCS relaxation: lower bound %.6g (dual, correction %.1e) in %.2f s (clarabel %s)", certificate.bound, certificate.correction, elapsed, solution.solver_status)
-    return RelaxedSolution(
-        certificate.bound, flows, solution, elapsed, solution.status, BoundKind.DUAL, solution.primal_objective,
-        certificate.dual_objective, certificate.correction, certificate.projection, "clarabel", tolerance, attempts,
-    )
+    return solution, certificate, attempts
 
 
 def _solve_drake(graph: ConvexGraph, source: str, target: str, choice: SolverChoice, preprocessing: bool) -> RelaxedSolution:
