@@ -187,3 +187,46 @@ def test_path_bound_falls_back_where_a_restriction_fails(monkeypatch):
     assert bound.failed == 1 and bound.lower_bound == 6.0
     assert sp.path_bound(g, "s", "t", SolverChoice()).lower_bound == -np.inf
     assert seen and all(flag == 1 for flag in seen)  # Clarabel refines: fewer aborts over many solves
+
+
+@pytest.mark.parametrize("method", ["clarabel-wheel", "scs"])
+def test_restriction_solved_without_drakes_clarabel_matches_it(method):
+    from contactplan.gcs.restriction import solve_restriction
+
+    g = two_routes()
+    for path in (("s", "B1", "B2", "t"), ("s", "A", "t")):
+        drake = restrict(g, path, SolverChoice())
+        other = solve_restriction(g, path, SolverChoice(), methods=(method,))
+        assert other.method == method and other.status == "optimal"
+        assert other.cost == pytest.approx(drake.cost, abs=1e-4)
+        for name in path:
+            assert other.values[name] == pytest.approx(drake.values[name], abs=1e-3)
+    # Infeasible: proved (interval propagation or the wheel's certificate), not dropped as a failure.
+    assert solve_restriction(unreachable(), ("s", "A", "t"), SolverChoice(), methods=(method,)).status.infeasible
+
+
+def test_restriction_failing_in_drake_is_solved_through_the_wheel(monkeypatch):
+    import contactplan.gcs.shortest_path as sp
+
+    real = sp.solve_with_retries
+    # Drake's Clarabel stopped after one iteration under every setting: an iteration limit, no answer.
+    monkeypatch.setattr(sp, "solve_with_retries", lambda choice, solve, pre=True: real(choice.with_option("max_iter", 1), solve, pre))
+    candidate = restrict(two_routes(), ("s", "B1", "B2", "t"), SolverChoice())
+    assert candidate.method == "clarabel-wheel" and candidate.cost == pytest.approx(7.5, abs=1e-5)
+    assert candidate.values["B1"] == pytest.approx([0.0, 1.5], abs=1e-3)
+
+
+def test_restriction_failing_everywhere_keeps_its_failure_and_warns(monkeypatch, caplog):
+    import contactplan.gcs.restriction as rs
+    import contactplan.gcs.shortest_path as sp
+    from contactplan.relax.solvers import SolveStatus
+
+    real = sp.solve_with_retries
+    monkeypatch.setattr(sp, "solve_with_retries", lambda choice, solve, pre=True: real(choice.with_option("max_iter", 1), solve, pre))
+    failed = lambda prog, xs, choice: rs.RestrictionSolve(np.inf, {}, SolveStatus.NUMERICAL_ERROR, "stub")  # noqa: E731
+    monkeypatch.setattr(rs, "METHODS", {"clarabel-wheel": failed, "scs": failed})
+    with caplog.at_level("WARNING"):
+        candidate = restrict(two_routes(), ("s", "B1", "B2", "t"), SolverChoice())
+    assert candidate.cost == np.inf and candidate.status is SolveStatus.NUMERICAL_ERROR
+    assert sp.certified_cost(candidate.cost, candidate.status) is None  # nothing certified about the path
+    assert any("failed numerically" in r.message for r in caplog.records)

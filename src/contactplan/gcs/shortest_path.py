@@ -102,6 +102,9 @@ class PathCandidate:
         values: {vertex name: values of the vertex program's variables}.
         status: :class:`~contactplan.relax.solvers.SolveStatus` of the restriction.
         solve_time_s: wall-clock time of the restriction solve.
+        method: how it was solved: ``"drake"`` (Drake's interface to the solver), or where
+            Clarabel failed there numerically, ``"clarabel-wheel"`` or ``"scs"``
+            (:mod:`~contactplan.gcs.restriction`).
     """
 
     vertices: tuple[str, ...]
@@ -109,6 +112,7 @@ class PathCandidate:
     values: dict[str, np.ndarray]
     status: SolveStatus
     solve_time_s: float
+    method: str = "drake"
 
 
 _RETRIES = (
@@ -312,16 +316,27 @@ def sample_paths(
 def restrict(graph: ConvexGraph, path: tuple[str, ...], choice: SolverChoice) -> PathCandidate:
     """Solve the convex restriction of the graph problem to ``path`` (Drake's
     ``SolveConvexRestriction``), retrying numerical failures of Clarabel with the settings
-    of :data:`~contactplan.gcs.drake_solve.CLARABEL_RETRIES`."""
+    of :data:`~contactplan.gcs.drake_solve.CLARABEL_RETRIES`; where all of them fail, by the
+    other methods of :mod:`~contactplan.gcs.restriction` (the candidate's ``method``); a
+    path none of them solves is logged as a warning and keeps status ``NUMERICAL_ERROR``."""
     edges = [graph.edges[(a, b)] for a, b in zip(path, path[1:])]
     start = time.perf_counter()
     result, _, _ = solve_with_retries(choice, lambda options: graph.gcs.SolveConvexRestriction(edges, options), False)
     elapsed = time.perf_counter() - start
     status = drake_status(result)
-    if not result.is_success():
-        return PathCandidate(path, float("inf"), {}, status, elapsed)
-    values = {name: graph.vertex_values(name, result) for name in path}
-    return PathCandidate(path, float(result.get_optimal_cost()), values, status, elapsed)
+    if result.is_success():
+        values = {name: graph.vertex_values(name, result) for name in path}
+        return PathCandidate(path, float(result.get_optimal_cost()), values, status, elapsed)
+    if status_name(result) in INFEASIBLE_STATUSES or choice.name != "clarabel":
+        return PathCandidate(path, float("inf"), {}, status, time.perf_counter() - start)
+    from contactplan.gcs.restriction import solve_restriction
+
+    other = solve_restriction(graph, path, choice)
+    if np.isfinite(other.cost) or other.status.infeasible:
+        log.info("restriction of %s: Drake's Clarabel failed (%s), solved through %s", path, status_name(result), other.method)
+        return PathCandidate(path, other.cost, other.values, other.status, time.perf_counter() - start, other.method)
+    log.warning("restriction of %s failed numerically in Drake's Clarabel, the clarabel wheel and SCS: the path is dropped", path)
+    return PathCandidate(path, float("inf"), {}, SolveStatus.NUMERICAL_ERROR, time.perf_counter() - start, other.method)
 
 
 def restrict_all(jobs: list[tuple[ConvexGraph, tuple[str, ...]]], choice: SolverChoice, threads: int = 2) -> list[PathCandidate]:
@@ -352,9 +367,22 @@ def restrict_all(jobs: list[tuple[ConvexGraph, tuple[str, ...]]], choice: Solver
         elif status_name(result) in INFEASIBLE_STATUSES:
             out.append(PathCandidate(path, float("inf"), {}, status, share))
         else:
-            log.info("%s stopped with %s on a restriction; solving it again with retries", choice.name, status_name(result))
-            out.append(restrict(graph, path, choice))
+            log.info("%s stopped with %s on a restriction; solving it again", choice.name, status_name(result))
+            out.append(_restrict_again(graph, path, choice))
     return out
+
+
+def _restrict_again(graph: ConvexGraph, path: tuple[str, ...], choice: SolverChoice) -> PathCandidate:
+    """A restriction that failed numerically in Drake's Clarabel: through the ``clarabel``
+    wheel first (one solve where Drake's retries take four), else :func:`restrict`."""
+    if choice.name == "clarabel":
+        from contactplan.gcs.restriction import solve_restriction
+
+        start = time.perf_counter()
+        other = solve_restriction(graph, path, choice, methods=("clarabel-wheel",))
+        if np.isfinite(other.cost) or other.status.infeasible:
+            return PathCandidate(path, other.cost, other.values, other.status, time.perf_counter() - start, other.method)
+    return restrict(graph, path, choice)
 
 
 def certified_cost(cost: float, status: str) -> float | None:

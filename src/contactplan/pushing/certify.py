@@ -132,6 +132,9 @@ def certify(refined: Refined, options: CertifyOptions, solver: SolverChoice, thr
     constant = relaxed.problem.config.costs.contact_cost * contacts
     variable = L - constant
     flags = _flags(relaxed, kind, solver, paths)
+    failed = sum(c.restriction_status == "numerical_error" for c in rounded.candidates)
+    if failed:  # every method of contactplan.gcs.restriction failed on these paths
+        flags.append(f"{failed} drawn paths dropped: their restriction failed numerically under every solver")
     certificate = {
         **best.document["certificate"],
         "bound_kind": kind.value,
