@@ -77,9 +77,7 @@ def _group_terms(box: Box, r: np.ndarray, cap: float | None):
     high = np.where(r == 0, 0.0, high)
     term = np.minimum(low, high)
     copies = box.group >= 0
-    totals = np.full(len(box.phi), 0.0)
-    np.add.at(totals, box.group[copies], term[copies])
-    totals += r[box.phi]
+    totals = np.bincount(box.group[copies], term[copies], len(box.phi)) + r[box.phi]
     totals[box.dead] = 0.0
     return totals
 

@@ -124,46 +124,51 @@ def solve(program: ConicProgram, tolerance: float, max_iter: int = 200, settings
     )
 
 
-def svec_unpack(v: np.ndarray, size: int) -> np.ndarray:
-    """The symmetric matrix of an svec vector (upper triangle column by column, √2 off the diagonal)."""
-    j, i = np.nonzero(np.tril(np.ones((size, size), dtype=bool)))
-    scale = np.where(i == j, 1.0, 1.0 / np.sqrt(2.0))
-    X = np.zeros((size, size))
-    X[i, j] = v * scale
-    X[j, i] = v * scale
-    return X
-
-
-def svec_pack(X: np.ndarray) -> np.ndarray:
-    size = X.shape[0]
-    j, i = np.nonzero(np.tril(np.ones((size, size), dtype=bool)))
-    return X[i, j] * np.where(i == j, 1.0, np.sqrt(2.0))
+def _cone_groups(program: ConicProgram) -> dict[tuple[str, int], np.ndarray]:
+    """{(kind, size): row indices of every cone of that kind and size, one cone a row}."""
+    starts: dict[tuple[str, int], list[int]] = {}
+    row = 0
+    for kind, size in program.cones:
+        k = rows(kind, size)
+        if kind in ("soc", "psd") and k:
+            starts.setdefault((kind, size), []).append(row)
+        row += k
+    return {key: np.asarray(first)[:, None] + np.arange(rows(*key)) for key, first in starts.items()}
 
 
 def project_dual(program: ConicProgram, z: np.ndarray) -> np.ndarray:
     """The Euclidean projection of ``z`` onto K* (free on the zero cone, clipped on the
     orthant, the nearest point of each second-order cone, PSD blocks with their negative
-    eigenvalues set to zero)."""
+    eigenvalues set to zero); cones of one kind and size are projected together."""
     out = np.array(z, dtype=float)
     row = 0
     for kind, size in program.cones:
-        k = rows(kind, size)
-        block = out[row : row + k]
         if kind == "nonneg":
-            np.maximum(block, 0.0, out=block)
-        elif kind == "soc" and k:
-            t, u = block[0], block[1:]
-            norm = np.linalg.norm(u)
-            if norm > t:
-                if norm <= -t:
-                    block[:] = 0.0
-                else:
-                    scale = 0.5 * (t + norm)
-                    block[0] = scale
-                    block[1:] = u * (scale / norm)
-        elif kind == "psd" and size:
-            w, V = np.linalg.eigh(svec_unpack(block, size))
-            if w[0] < 0:
-                block[:] = svec_pack((V * np.maximum(w, 0.0)) @ V.T)
-        row += k
+            np.maximum(out[row : row + size], 0.0, out=out[row : row + size])
+        row += rows(kind, size)
+    for (kind, size), index in _cone_groups(program).items():
+        block = out[index]
+        if kind == "soc":
+            t, norm = block[:, 0], np.linalg.norm(block[:, 1:], axis=1)
+            outside = norm > t
+            zero = outside & (norm <= -t)
+            scale = 0.5 * (t + norm)
+            with np.errstate(invalid="ignore", divide="ignore"):
+                ratio = np.where(norm > 0, scale / norm, 0.0)
+            move = outside & ~zero
+            block[move, 0] = scale[move]
+            block[move, 1:] *= ratio[move, None]
+            block[zero] = 0.0
+        else:
+            j, i = np.nonzero(np.tril(np.ones((size, size), dtype=bool)))
+            weight = np.where(i == j, 1.0, 1.0 / np.sqrt(2.0))
+            X = np.zeros((len(block), size, size))
+            X[:, i, j] = block * weight
+            X[:, j, i] = block * weight
+            w, V = np.linalg.eigh(X)
+            negative = w[:, 0] < 0
+            if np.any(negative):
+                P = (V[negative] * np.maximum(w[negative], 0.0)[:, None, :]) @ np.swapaxes(V[negative], 1, 2)
+                block[negative] = P[:, i, j] / weight
+        out[index] = block
     return out
