@@ -193,8 +193,7 @@ def test_path_bound_falls_back_where_a_restriction_fails(monkeypatch):
 def test_restriction_solved_without_drakes_clarabel_matches_it(method):
     from contactplan.gcs.restriction import solve_restriction
 
-    g = two_routes()
-    for path in (("s", "B1", "B2", "t"), ("s", "A", "t")):
+    for g, path in ((g, p) for g in (two_routes(), two_routes(on_out_edges=True)) for p in (("s", "B1", "B2", "t"), ("s", "A", "t"))):
         drake = restrict(g, path, SolverChoice())
         other = solve_restriction(g, path, SolverChoice(), methods=(method,))
         assert other.method == method and other.status == "optimal"
