@@ -6,7 +6,8 @@ It is solved as one sparse conic program by the ``clarabel`` wheel, and its lowe
 is the *dual* bound (★) of :mod:`~contactplan.gcs.certificate`: valid for every path
 whatever the solver's accuracy. Paths are drawn from the flows
 (:mod:`~contactplan.gcs.sampling`); on each path the *convex restriction* fixes the
-binaries and solves the remaining convex program (Drake's ``SolveInParallel``). On a small
+binaries and solves the remaining convex program (Drake's ``SolveInParallel``; where Drake's
+Clarabel fails on it numerically, :mod:`~contactplan.gcs.restriction`). On a small
 acyclic graph the restrictions of *all* paths give the tightest bound the vertex sets
 allow (:func:`path_bound`).
 """
@@ -345,7 +346,8 @@ def restrict_all(jobs: list[tuple[ConvexGraph, tuple[str, ...]]], choice: Solver
     Drake's ``SolveConvexRestriction`` holds the GIL, so each restriction is built as its
     own program (:meth:`ConvexGraph.restriction`, the same program) and Drake's
     ``SolveInParallel`` solves them together. A restriction that fails numerically is
-    solved again by :func:`restrict`, with its retries.
+    solved again through the ``clarabel`` wheel (:mod:`~contactplan.gcs.restriction`), and
+    where that fails too by :func:`restrict`, with its retries and SCS.
     """
     from pydrake.common import Parallelism
     from pydrake.solvers import SolveInParallel
