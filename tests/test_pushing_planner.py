@@ -463,7 +463,46 @@ def test_parallel_rounding_gives_the_serial_plan():
     plans = [PushingPlanner().plan(_triangle(threads=n)) for n in (1, 2)]
     assert plans[0].modes == plans[1].modes
     assert plans[0].cost == pytest.approx(plans[1].cost, rel=1e-6)
+    # the localizing queue ends at the least localized bound whatever order the solves end in
+    assert plans[0].lower_bound == pytest.approx(plans[1].lower_bound, rel=1e-6)
     assert all(check_plan(p.document) == [] for p in plans)
+
+
+def test_the_relaxations_without_the_tried_contacts_are_solved_lazily_least_bound_first(monkeypatch):
+    import contactplan.pushing.rounding as rounding
+    from contactplan.pushing.bounds import relax
+    from contactplan.pushing.build import build
+    from contactplan.pushing.graph import SOURCE, TARGET
+
+    problem = _triangle(max_contacts=2)
+    cfg = problem.config
+    relaxed = relax(build(problem, cfg.build), cfg.relax, cfg.solver, cfg.threads)
+    graphs = relaxed.graph.graphs
+    state = rounding._Rounding(relaxed, cfg.round, cfg.solver, cfg.threads)
+    least = relaxed.ranked[0]
+    state.tried.update(state.drawn(least.graph, least.solution, 2, 0))
+    real, solved = rounding.solve_relaxations, []
+
+    def counting(batch, *args, **kwargs):
+        solved.extend(batch)
+        return real(batch, *args, **kwargs)
+
+    monkeypatch.setattr(rounding, "solve_relaxations", counting)
+    try:
+        flows = state.exclude_tried("test")
+        ranked = [next(flows)]
+        first = len(solved)
+        ranked += list(flows)
+        every = real(graphs, SOURCE, TARGET, cfg.solver, cfg.threads, preprocessing=False)
+    finally:
+        state.allow_all()
+    bounds = [solution.lower_bound for _, solution in ranked]
+    # the least bound came out before every graph was solved, and the order is that of solving them all
+    assert first < len(graphs) and len(solved) == len(graphs)
+    assert all(a <= b * (1 + 1e-6) for a, b in zip(bounds, bounds[1:]))
+    assert bounds == pytest.approx(sorted(s.lower_bound for s in every if s is not None), rel=1e-6)
+    before = {id(p.graph): p.bound for p in relaxed.parts}  # the plain branches' bounds (screened)
+    assert all(s.lower_bound >= before[id(g)] * (1 - 1e-3) for g, s in ranked if id(g) in before)  # forbidding only raises them
 
 
 def test_ipopt_never_solves_two_programs_at_once(monkeypatch):

@@ -23,6 +23,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass, replace
 
 from contactplan.errors import InfeasibleProblemError, SolverError
@@ -221,43 +222,88 @@ def _recheck_infeasible(parts: list[RelaxedPart], solver: SolverChoice, threads:
 def localize_least(relaxed: Relaxed, solver: SolverChoice, threads: int, split: bool = False, sectors: int = 1) -> Relaxed:
     """Localize the parts holding the least bound until it is a localized one (with
     ``split``: a localized whole contact sequence; with ``sectors``: of that many heading
-    arcs at the joints), ``threads`` parts at a time. Each part's bound only rises, so the
-    least bound does too. A batch whose localized relaxation fails numerically keeps its
-    bounds and is not tried again. Without a localizer, ``relaxed`` is returned as it is."""
+    arcs at the joints). Each part's bound only rises, so the least bound does too, and the
+    bound this ends at is the least localized bound over all parts, whatever the order the
+    parts were localized in. The graphs are solved ``threads`` at a time as a queue: as one
+    solve ends, the graph of the part with the next least bound (below every finished
+    part's) is built and solved, so at most ``threads`` − 1 solves run past the end. A part
+    whose localized relaxation fails numerically keeps its bound and is not tried again.
+    Without a localizer, ``relaxed`` is returned as it is."""
     builder = relaxed.localizer
     if builder is None:
         return relaxed
-    parts, tried = list(relaxed.parts), set()
-    threads = max(1, threads)
-
-    def done(p: RelaxedPart) -> bool:
-        jointless = p.exact and len(p.prefix) == 1  # a single contact has no joint to split
-        if not p.localized or (p.sectors < sectors and not jointless):
-            return False
-        return not split or builder.sequences_of(p.prefix, p.exact) == [p.key]
-
-    while True:
-        ordered = sorted(parts, key=lambda p: p.bound)
-        least = ordered[0]
-        if done(least) or least.key in tried or math.isinf(least.bound):
-            break
-        limit = min((p.bound for p in ordered if done(p) or p.key in tried), default=math.inf)
-        batch, sequences = [], []
-        for p in ordered:
-            if len(sequences) >= threads or done(p) or p.key in tried or p.bound >= limit:
+    queue = _LocalizeQueue(builder, list(relaxed.parts), split, sectors)
+    with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:
+        running: dict = {}
+        while True:
+            for p, sequence in queue.next_jobs(max(1, threads) - len(running)):
+                graph = builder.build(*sequence, sectors=sectors).graph
+                running[pool.submit(_solve_one, graph, solver)] = (p, sequence, graph)
+            if not running:
                 break
-            batch.append(p)
-            sequences += builder.sequences_of(p.prefix, p.exact) if split else [p.key]
-        tried.update(p.key for p in batch)
-        graphs = [builder.build(*sequence, sectors=sectors).graph for sequence in sequences]
-        labels = [p.label for p in batch]
-        try:
-            solutions = solve_relaxations(graphs, SOURCE, TARGET, solver, threads, preprocessing=False)
-        except SolverError as exc:
-            log.warning("localizing branches %s failed (%s): their bounds stay", labels, exc)
-            continue
-        localized = [part(*seq, graph, solution, True, sectors) for seq, graph, solution in zip(sequences, graphs, solutions)]
-        parts = [p for p in parts if all(p is not b for b in batch)] + localized
-        log.info("branches %s localized: least bound %.5g", labels, min(p.bound for p in localized))
+            finished, _ = wait(running, return_when=FIRST_COMPLETED)
+            for future in finished:
+                queue.finish(*running.pop(future), future)
+    parts = queue.parts
     log.info("%d parts localized; least bound %.5g", sum(p.localized for p in parts), min(p.bound for p in parts))
     return replace(relaxed, parts=tuple(parts))
+
+
+def _solve_one(graph: ConvexGraph, solver: SolverChoice) -> RelaxedSolution | None:
+    """The relaxation of ``graph`` (None where it is infeasible), in a worker of the queue."""
+    return solve_relaxations([graph], SOURCE, TARGET, solver, 1, preprocessing=False)[0]
+
+
+class _LocalizeQueue:
+    """The parts of :func:`localize_least` and the localizations still to run or running:
+    a part is replaced by its localized parts once every sequence it holds is solved."""
+
+    def __init__(self, builder: BranchBuilder, parts: list[RelaxedPart], split: bool, sectors: int):
+        self.builder, self.parts, self.split, self.sectors = builder, parts, split, sectors
+        self.tried: set = set()  # keys of parts submitted (running, or failed)
+        self.pending: dict = {}  # part key -> [sequences not started], [localized parts], sequences running
+        self.failed: set = set()
+
+    def done(self, p: RelaxedPart) -> bool:
+        jointless = p.exact and len(p.prefix) == 1  # a single contact has no joint to split
+        if not p.localized or (p.sectors < self.sectors and not jointless):
+            return False
+        return not self.split or self.builder.sequences_of(p.prefix, p.exact) == [p.key]
+
+    def next_jobs(self, count: int) -> list:
+        """Up to ``count`` (part, sequence) to solve next: the unstarted sequences of the
+        parts of least bound, while the least bound is not a finished part's."""
+        jobs = []
+        ordered = sorted(self.parts, key=lambda p: p.bound)
+        limit = min((p.bound for p in ordered if self.done(p) or p.key in self.failed), default=math.inf)
+        for p in ordered:
+            if len(jobs) >= count or self.done(p) or p.key in self.failed or p.bound >= limit or math.isinf(p.bound):
+                break
+            if p.key not in self.tried:
+                self.tried.add(p.key)
+                sequences = self.builder.sequences_of(p.prefix, p.exact) if self.split else [p.key]
+                self.pending[p.key] = [list(sequences), [], 0]
+            todo = self.pending.get(p.key)
+            while todo is not None and todo[0] and len(jobs) < count:
+                jobs.append((p, todo[0].pop(0)))
+                todo[2] += 1
+        return jobs
+
+    def finish(self, p: RelaxedPart, sequence, graph: ConvexGraph, future) -> None:
+        todo = self.pending.get(p.key)
+        if todo is None:  # the part failed already
+            return
+        todo[2] -= 1
+        try:
+            solution = future.result()
+        except SolverError as exc:
+            log.warning("localizing branch %s failed (%s): its bound stays", p.label, exc)
+            self.failed.add(p.key)
+            del self.pending[p.key]
+            return
+        todo[1].append(part(*sequence, graph, solution, True, self.sectors))
+        if todo[0] or todo[2]:
+            return
+        del self.pending[p.key]
+        self.parts = [q for q in self.parts if q is not p] + todo[1]
+        log.info("branch %s localized: bound %.5g", p.label, min(q.bound for q in todo[1]))

@@ -14,8 +14,12 @@ lower bound.
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import logging
+import math
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -112,6 +116,7 @@ class _Rounding:
         self.tried = set(rounded.tried) if rounded else set()
         self.candidates = list(rounded.candidates) if rounded else []
         self.best = rounded.best if rounded else None
+        self.floors: list[float] | None = None
 
     @property
     def gap(self) -> float:
@@ -168,10 +173,10 @@ class _Rounding:
             break
         self.candidates += [records[c.vertices] for c in restricted]
 
-    def exclude_tried(self, label: str) -> list:
+    def exclude_tried(self, label: str) -> Iterator[tuple]:
         """Relaxed flows of the plain graphs with the last contact of every path tried so far
-        forbidden, [(graph, solution)] least bound first (empty if none is left). The graphs
-        are left with those contacts forbidden until :meth:`allow_all`."""
+        forbidden, (graph, solution) least bound first, solved lazily (:meth:`_ranked`). The
+        graphs are left with those contacts forbidden until :meth:`allow_all`."""
         graphs = self.relaxed.graph.graphs
         for path in self.tried:
             for name in [name for name in path if name.startswith("face_")][-1:]:
@@ -179,15 +184,39 @@ class _Rounding:
                     if name in graph.vertices:
                         graph.forbid_entering(name)
         log.info("rounding: relaxation without the %d contact sequences tried (%s)", len(self.tried), label)
-        try:
-            solutions = solve_relaxations(graphs, SOURCE, TARGET, self.solver, self.threads, preprocessing=False)
-        except SolverError as exc:
-            log.warning("no relaxation left after excluding the paths tried: %s", exc)
-            return []
-        ranked = sorted((s.lower_bound, k) for k, s in enumerate(solutions) if s is not None)
-        if not ranked:
-            log.warning("no relaxation left after excluding the paths tried: every one is infeasible")
-        return [(graphs[k], solutions[k]) for _, k in ranked]
+        return self._ranked(graphs)
+
+    def _ranked(self, graphs) -> Iterator[tuple]:
+        """(graph, solution) of the feasible ``graphs``, least relaxed bound first, each solved
+        only when the ones before it are yielded.
+
+        Forbidding edges only raises a graph's bound, so the bound a graph had before (its
+        part's, or the last exclusion's; −∞ where unknown) is a floor F_g under its bound
+        now. The graphs are solved ``threads`` at a time in the order of F_g, and a solved
+        graph is yielded once its bound is at most the least F_g of the graphs not solved:
+        the order of solving them all, for the graphs a round draws from. Stops where a
+        solve fails numerically."""
+        floors = self.floors
+        if floors is None:
+            known = {id(p.graph): p.bound for p in self.relaxed.parts}
+            floors = self.floors = [known.get(id(g), -math.inf) for g in graphs]
+        pending = sorted(range(len(graphs)), key=lambda k: floors[k])
+        solved: list[tuple[float, int, object]] = []
+        while solved or pending:
+            if solved and (not pending or solved[0][0] <= floors[pending[0]]):
+                _, k, solution = heapq.heappop(solved)
+                yield graphs[k], solution
+                continue
+            batch, pending = pending[: self.threads], pending[self.threads :]
+            try:
+                solutions = solve_relaxations([graphs[k] for k in batch], SOURCE, TARGET, self.solver, self.threads, preprocessing=False)
+            except SolverError as exc:
+                log.warning("a relaxation failed after excluding the paths tried: %s", exc)
+                return
+            for k, solution in zip(batch, solutions):
+                floors[k] = math.inf if solution is None else solution.lower_bound
+                if solution is not None:
+                    heapq.heappush(solved, (solution.lower_bound, k, solution))
 
     def allow_all(self) -> None:
         for graph in self.relaxed.graph.graphs:
@@ -206,7 +235,7 @@ def round_plan(relaxed: Relaxed, options: RoundOptions, solver: SolverChoice, th
     improvements = 0
     try:
         for index, budget in enumerate(budgets):
-            if index >= 2 and not (flows := state.exclude_tried(f"exclusion {index - 1}")):
+            if index >= 2 and not (flows := _nonempty(state.exclude_tried(f"exclusion {index - 1}"))):
                 break
             log.info("rounding: sampling up to %d paths (round %d)", budget, index + 1)
             state.round_new(flows, budget, options.seed + index)
@@ -215,12 +244,21 @@ def round_plan(relaxed: Relaxed, options: RoundOptions, solver: SolverChoice, th
         while state.best is not None and improvements < options.improvement_rounds and state.gap > options.improvement_gap:
             improvements += 1
             log.info("rounding: gap %.1f %% > %.1f %%, looking for a cheaper plan", 100 * state.gap, 100 * options.improvement_gap)
-            if not (flows := state.exclude_tried(f"improvement {improvements}")):
+            if not (flows := _nonempty(state.exclude_tried(f"improvement {improvements}"))):
                 break
             state.round_new(flows, options.num_paths, options.seed + len(budgets) + improvements)
     finally:
         state.allow_all()
     return state.result(improvements, started)
+
+
+def _nonempty(flows: Iterator[tuple]) -> Iterator[tuple] | None:
+    """``flows``, or None (with a warning) if it yields nothing."""
+    first = next(flows, None)
+    if first is None:
+        log.warning("no relaxation left after excluding the paths tried")
+        return None
+    return itertools.chain([first], flows)
 
 
 def sweep(relaxed: Relaxed, rounded: Rounded, options: RoundOptions, solver: SolverChoice, threads: int) -> tuple[Rounded, int]:
