@@ -501,8 +501,8 @@ def test_the_relaxations_without_the_tried_contacts_are_solved_lazily_least_boun
     assert first < len(graphs) and len(solved) == len(graphs)
     assert all(a <= b * (1 + 1e-6) for a, b in zip(bounds, bounds[1:]))
     assert bounds == pytest.approx(sorted(s.lower_bound for s in every if s is not None), rel=1e-6)
-    before = {id(p.graph): p.bound for p in relaxed.parts}  # the plain branches' bounds (screened)
-    assert all(s.lower_bound >= before[id(g)] * (1 - 1e-3) for g, s in ranked if id(g) in before)  # forbidding only raises them
+    before = dict(zip(map(id, graphs), relaxed.graph_bounds))  # the branches' bounds as relaxed (screened)
+    assert all(s.lower_bound >= before[id(g)] * (1 - 1e-3) for g, s in ranked)  # forbidding edges only raises them
 
 
 def test_ipopt_never_solves_two_programs_at_once(monkeypatch):

@@ -115,6 +115,8 @@ class Relaxed:
         parts: the relaxed parts.
         localizer: builds localized parts (None: nothing more can be localized).
         time_s: wall-clock time of the stage.
+        graph_bounds: the bound of each of ``graph.graphs`` as relaxed here, in their order
+            (∞ where infeasible): a lower bound on it with any of its edges forbidden.
     """
 
     problem: PushingProblem
@@ -122,6 +124,7 @@ class Relaxed:
     parts: tuple[RelaxedPart, ...]
     localizer: BranchBuilder | None
     time_s: float
+    graph_bounds: tuple[float, ...] = ()
 
     @property
     def lower_bound(self) -> float:
@@ -174,7 +177,7 @@ def relax(built: Built, options: RelaxOptions, solver: SolverChoice, threads: in
             return replace(relaxed, time_s=time.perf_counter() - started)
     solution = solve_relaxation(built.graph.graph, SOURCE, TARGET, solver, preprocessing=False)
     whole = part((), False, built.graph.graph, solution, built.localized)
-    return Relaxed(built.problem, built.graph, (whole,), None, time.perf_counter() - started)
+    return Relaxed(built.problem, built.graph, (whole,), None, time.perf_counter() - started, (whole.bound,))
 
 
 def _relax_branches(built: Built, options: RelaxOptions, solver: SolverChoice, threads: int) -> Relaxed:
@@ -187,7 +190,7 @@ def _relax_branches(built: Built, options: RelaxOptions, solver: SolverChoice, t
     parts = [part(*b.branch, b.graph, s, built.localized, tolerance=tolerance) for b, s in zip(branches, solutions)]
     if tolerance is not None:
         parts = _recheck_infeasible(parts, solver, threads)
-    relaxed = Relaxed(built.problem, built.graph, tuple(parts), built.localizer, 0.0)
+    relaxed = Relaxed(built.problem, built.graph, tuple(parts), built.localizer, 0.0, tuple(p.bound for p in parts))
     return localize_least(relaxed, solver, threads) if lazily else relaxed
 
 

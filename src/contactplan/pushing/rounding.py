@@ -190,16 +190,15 @@ class _Rounding:
         """(graph, solution) of the feasible ``graphs``, least relaxed bound first, each solved
         only when the ones before it are yielded.
 
-        Forbidding edges only raises a graph's bound, so the bound a graph had before (its
-        part's, or the last exclusion's; −∞ where unknown) is a floor F_g under its bound
-        now. The graphs are solved ``threads`` at a time in the order of F_g, and a solved
+        Forbidding edges only raises a graph's bound, so the bound a graph had before (the
+        relax stage's, or the last exclusion's) is a floor F_g under its bound now. The graphs are solved ``threads`` at a time in the order of F_g, and a solved
         graph is yielded once its bound is at most the least F_g of the graphs not solved:
         the order of solving them all, for the graphs a round draws from. Stops where a
         solve fails numerically."""
+        if self.floors is None:
+            known = self.relaxed.graph_bounds
+            self.floors = list(known) if len(known) == len(graphs) else [-math.inf] * len(graphs)
         floors = self.floors
-        if floors is None:
-            known = {id(p.graph): p.bound for p in self.relaxed.parts}
-            floors = self.floors = [known.get(id(g), -math.inf) for g in graphs]
         pending = sorted(range(len(graphs)), key=lambda k: floors[k])
         solved: list[tuple[float, int, object]] = []
         while solved or pending:
