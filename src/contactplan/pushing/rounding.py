@@ -8,8 +8,9 @@ the independent checker must accept. A path whose restriction costs at least the
 hand cannot hold a cheaper one and is not polished. If no drawn path rounds, more are drawn;
 then (``exclusion_rounds``), and while the gap exceeds ``improvement_gap``
 (``improvement_rounds``), the relaxation is solved again without the last contacts of the
-paths tried, so that the flows move to other contact sequences. None of this changes the
-lower bound.
+paths tried, so that the flows move to other contact sequences; a round draws from the
+graphs of least bound, so the graphs are solved in the order of their previous bounds only
+until those are known (:meth:`_Rounding._ranked`). None of this changes the lower bound.
 """
 
 from __future__ import annotations
