@@ -80,12 +80,17 @@ def run(args) -> dict:
     cpu_per_success = sum(cpu) / successes if successes else float("nan")
     efficiency = report.episodes_per_hour / (args.workers * 3600.0 / cpu_per_success) if successes else float("nan")
     writer_s = _writer_seconds(out)
+    split = {
+        part: sum(e["times"].get(f"cpu_{part}", 0.0) for e in entries if e.get("times")) / len(entries) if entries else None
+        for part in ("start", "plan", "simulate", "record")
+    }
     row = {
         "tag": args.tag, "engine": args.engine, "workers": args.workers, "spec": spec.to_json(), "spec_digest": spec.digest,
         "episodes": report.episodes, "steps": report.steps, "draws": report.draws, "success_rate": report.success_rate,
         "failures": report.failures, "wall_time_s": report.wall_time_s, "episodes_per_hour": report.episodes_per_hour,
         "cpu_s_per_draw_median": statistics.median(cpu) if cpu else None, "cpu_s_per_draw_mean": statistics.mean(cpu) if cpu else None,
         "cpu_s_per_success": cpu_per_success, "parallel_efficiency": efficiency,
+        "cpu_s_per_draw_split": split,
         "peak_rss_mb_median": statistics.median(memory) if memory else None, "peak_rss_mb_max": max(memory) if memory else None,
         "writer_s_per_episode": writer_s, "writer_limit_episodes_per_hour": 3600.0 / writer_s,
         "estimate_64_cores_episodes_per_hour": 64 * 3600.0 / cpu_per_success * efficiency if successes else None,
@@ -99,15 +104,18 @@ def run(args) -> dict:
 
 def _table(rows: list[dict]) -> str:
     lines = [
-        "| tag | engine | sliders | planner | replan | episodes | draws | success | wall s | ep/h | CPU s/draw (median) | CPU s/success | efficiency | peak MB | writer s/ep | 64-core ep/h | hash | load |",
-        "|" + "---|" * 18,
+        "| tag | engine | robot | sliders | planner | replan | episodes | draws | success | wall s | ep/h | CPU s/draw (median) "
+        "| CPU s/draw start/plan/sim/record (mean) | CPU s/success | efficiency | peak MB | writer s/ep | 64-core ep/h | hash | load |",
+        "|" + "---|" * 20,
     ]
     for r in rows:
         s = r["spec"]
+        split = r.get("cpu_s_per_draw_split") or {}
+        parts = "/".join(f"{split[k]:.1f}" if split.get(k) is not None else "-" for k in ("start", "plan", "simulate", "record"))
         lines.append(
-            f"| {r['tag']} | {r['engine']} | {','.join(s['sliders'])} | {s['planner']} | {s['replans']} | {r['episodes']} | {r['draws']} "
-            f"| {r['success_rate']:.0%} | {r['wall_time_s']:.0f} | {r['episodes_per_hour']:.0f} | {r['cpu_s_per_draw_median']:.1f} "
-            f"| {r['cpu_s_per_success']:.1f} | {r['parallel_efficiency']:.2f} | {r['peak_rss_mb_max']:.0f} | {r['writer_s_per_episode']:.3f} "
+            f"| {r['tag']} | {r['engine']} | {s.get('robot', 'finger')} | {','.join(s['sliders'])} | {s['planner']} | {s['replans']} "
+            f"| {r['episodes']} | {r['draws']} | {r['success_rate']:.0%} | {r['wall_time_s']:.0f} | {r['episodes_per_hour']:.0f} "
+            f"| {r['cpu_s_per_draw_median']:.1f} | {parts} | {r['cpu_s_per_success']:.1f} | {r['parallel_efficiency']:.2f} | {r['peak_rss_mb_max']:.0f} | {r['writer_s_per_episode']:.3f} "
             f"| {r['estimate_64_cores_episodes_per_hour']:.0f} | {r['content_hash'][:8]} | {r['load_average_1min']:.1f} |"
         )
     pairs = {}
@@ -123,6 +131,8 @@ def _table(rows: list[dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
+    from contactplan.datagen.spec import DatasetSpec
+
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--episodes", type=int, default=12)
     parser.add_argument("--engine", choices=["local", "ray"], default="local")
@@ -130,8 +140,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--sliders", default="tee")
     parser.add_argument("--robot", default="finger")
     parser.add_argument("--format", default="zarr")
-    parser.add_argument("--planner", default="default")
-    parser.add_argument("--replan", type=int, default=0)
+    parser.add_argument("--planner", default=DatasetSpec.planner, help="planner preset (default: the dataset default)")
+    parser.add_argument("--replan", type=int, default=DatasetSpec.replans, help="replans (default: the dataset default)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--randomize", default=None)
     parser.add_argument("--tag", default="run")
@@ -147,8 +157,13 @@ def main(argv: list[str] | None = None) -> None:
     path.write_text(json.dumps(rows, indent=1))
     RESULTS.with_suffix(".md").write_text(_table(rows))
     with open(RESULTS.with_suffix(".csv"), "w", newline="") as handle:
-        flat = [{k: v for k, v in r.items() if k not in ("spec", "meta", "failures")} for r in rows]
-        writer = csv.DictWriter(handle, fieldnames=list(flat[0]))
+        flat = [
+            {**{k: v for k, v in r.items() if k not in ("spec", "meta", "failures", "cpu_s_per_draw_split")},
+             **{f"cpu_s_per_draw_{k}": v for k, v in (r.get("cpu_s_per_draw_split") or {}).items()}}
+            for r in rows
+        ]
+        names = list(dict.fromkeys(name for r in flat for name in r))
+        writer = csv.DictWriter(handle, fieldnames=names)
         writer.writeheader()
         writer.writerows(flat)
     print(_table([row]))

@@ -20,7 +20,7 @@ from contactplan.datagen.manifest import Journal, Manifest, read_manifest, write
 from contactplan.datagen.merge import merge
 from contactplan.datagen.record import frame_indices, outline_keypoints
 from contactplan.datagen.render import GOAL_RGB, PUSHER_RGB, SLIDER_RGB, TABLE_RGB, TopDownView
-from contactplan.datagen.spec import DatasetSpec, Randomization, RunOptions
+from contactplan.datagen.spec import LEGACY_SIM_TIME_STEP_S, DatasetSpec, Randomization, RunOptions
 from contactplan.datagen.tasks import draw_task
 from contactplan.datagen.validate import validate
 from contactplan.errors import InputError
@@ -78,6 +78,15 @@ def test_spec_rejects_bad_values():
         DatasetSpec(format="hdf5")
     with pytest.raises(InputError, match="--address needs --engine ray"):
         RunOptions(episodes=3, address="127.0.0.1:6379")
+    with pytest.raises(InputError, match="sim_time_step_s"):
+        DatasetSpec(sim_time_step_s=0.0)
+
+
+def test_a_stored_spec_without_a_time_step_keeps_the_step_it_was_simulated_at():
+    stored = DatasetSpec().to_json()
+    assert DatasetSpec.from_json(stored) == DatasetSpec()
+    del stored["sim_time_step_s"]
+    assert DatasetSpec.from_json(stored).sim_time_step_s == LEGACY_SIM_TIME_STEP_S == 0.001
 
 
 # --- recording and rendering --------------------------------------------------------------

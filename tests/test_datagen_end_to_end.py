@@ -112,3 +112,35 @@ def test_a_run_killed_by_sigkill_resumes_to_the_same_dataset(made, tmp_path):
     assert summary["episodes"] == 3 and summary["new_episodes"] == 3 - report.episodes
     assert validate(out).ok and content_hash(out) == content_hash(root / "zarr_local")
     shutil.rmtree(out)
+
+
+def test_an_iiwa_dataset_through_the_command_line_opens_as_diffusion_policys_replay_buffer(tmp_path):
+    """``contactplan generate --robot iiwa``: the arm executes the pushes in Drake; the zarr
+    opens as ReplayBuffer.copy_from_path reads it and every episode ends on its goal."""
+    import zarr
+
+    (tmp_path / "randomize.json").write_text(json.dumps(RANDOMIZE))
+    out = tmp_path / "iiwa"
+    command = [str(Path(sys.executable).parent / "contactplan"), "-q", "generate", "--episodes", "2", "--out", str(out),
+               "--robot", "iiwa", "--sliders", "box", "--randomize", str(tmp_path / "randomize.json"), "--workers", "2",
+               "--no-progress"]
+    run = subprocess.run(command, capture_output=True, text=True, timeout=900)
+    assert run.returncode == 0, run.stderr[-2000:]
+    summary = json.loads(run.stdout.strip().splitlines()[-1])
+    assert summary["episodes"] == 2 and summary["complete"], summary
+    assert validate(out).ok
+    group = zarr.open(str(out), "r")
+    assert group.attrs["contactplan"]["robot"] == "iiwa"
+    memory = zarr.MemoryStore()  # ReplayBuffer.copy_from_path: meta and data copied into memory
+    for path in ("/meta", "/data/img", "/data/state", "/data/action"):
+        zarr.copy_store(source=group.store, dest=memory, source_path=path, dest_path=path)
+    root = zarr.group(store=memory)
+    ends = root["meta/episode_ends"][:]
+    assert ends.dtype == np.int64 and len(ends) == 2
+    assert root["data/img"].shape == (ends[-1], 96, 96, 3) and root["data/action"].shape == (ends[-1], 2)
+    state = root["data/state"][:]
+    for start, end in zip(np.concatenate([[0], ends[:-1]]), ends):
+        final = state[end - 1]
+        assert np.hypot(final[2], final[3]) <= 0.0101 and abs(final[4]) <= np.radians(5.01)
+        assert np.linalg.norm(state[start + 1 : end, :2] - state[start : end - 1, :2], axis=1).max() < 0.05
+    assert np.all(root["meta/success"][:])

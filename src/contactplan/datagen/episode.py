@@ -19,13 +19,13 @@ import enum
 import logging
 import resource
 import time
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 from contactplan.datagen.record import EpisodeData
 from contactplan.datagen.spec import DatasetSpec
 from contactplan.datagen.tasks import EpisodeTask
-from contactplan.errors import ContactPlanError, InputError
+from contactplan.errors import ContactPlanError
 
 log = logging.getLogger(__name__)
 
@@ -40,6 +40,8 @@ class EpisodeStatus(str, enum.Enum):
     """No plan: infeasible, or the solver failed."""
     SIMULATION_FAILED = "simulation_failed"
     """The simulation raised an error."""
+    UNREACHABLE = "unreachable"
+    """The plan's pusher path leaves the arm's reach (iiwa): not executed."""
     CRASHED = "crashed"
     """The episode's process died on every attempt."""
     INTERNAL_ERROR = "internal_error"
@@ -70,8 +72,10 @@ class EpisodeResult:
         attempts: processes started for it.
         times: wall times (s) of ``plan``, ``simulate``, ``record``; ``cpu``, the CPU time
             (s) of the episode's process from its start (interpreter and imports included)
-            and of the replanner's processes; ``peak_rss_mb``, their peak memory. Not part
-            of the dataset.
+            and of the replanner's processes, split in ``cpu_start`` (interpreter, imports),
+            ``cpu_plan``, ``cpu_simulate`` (closed loop, re-solves and replans) and
+            ``cpu_record`` (frames and images); ``peak_rss_mb``, their peak memory. Not
+            part of the dataset.
         data: the recorded frames (None if not recorded).
     """
 
@@ -92,21 +96,11 @@ class EpisodeResult:
         return self.status is EpisodeStatus.SUCCESS
 
 
-def check_robot(robot: str) -> None:
-    """Raise :class:`InputError` if the simulation cannot drive ``robot``."""
-    from contactplan.sim import SimConfig
-
-    if robot != "finger" and "robot" not in {f.name for f in fields(SimConfig)}:
-        raise InputError(f"--robot {robot}: this simulation drives only the finger robot (SimConfig has no robot option); use --robot finger.")
-
-
 def _sim_config(task: EpisodeTask, options: EpisodeOptions):
     from contactplan.sim import SimConfig
 
-    kwargs = {"start_offset": task.start_offset}
-    if options.spec.robot != "finger":
-        kwargs["robot"] = options.spec.robot
-    return SimConfig(**kwargs)
+    spec = options.spec
+    return SimConfig(robot=spec.robot, start_offset=task.start_offset, time_step_s=spec.sim_time_step_s)
 
 
 def _peak_rss_mb() -> float:
@@ -139,7 +133,7 @@ def execute(request: tuple[EpisodeTask, EpisodeOptions, int]) -> EpisodeResult:
     task, options, attempt = request
     spec = options.spec
     _quiet(options.log_level)
-    started, times = time.perf_counter(), {}
+    started, times = time.perf_counter(), {"cpu_start": _cpu_s()}
     from contactplan.datagen.spec import PLANNERS
 
     threads = spec.planner_threads
@@ -151,15 +145,24 @@ def execute(request: tuple[EpisodeTask, EpisodeOptions, int]) -> EpisodeResult:
         problem = PushingProblem(slider, task.start, task.goal, task.pusher_start, None, config)
         plan = PushingPlanner().plan(problem)
     except ContactPlanError as exc:
-        return EpisodeResult(task, EpisodeStatus.PLANNING_FAILED, f"{type(exc).__name__}: {exc}", times={"cpu": _cpu_s()})
+        times["cpu"] = _cpu_s()
+        times["cpu_plan"] = times["cpu"] - times["cpu_start"]
+        return EpisodeResult(task, EpisodeStatus.PLANNING_FAILED, f"{type(exc).__name__}: {exc}", times=times)
     times["plan"] = time.perf_counter() - started
+    times["cpu_plan"] = _cpu_s() - times["cpu_start"]
     outcome = dict(plan_cost=float(plan.cost), lower_bound=float(plan.lower_bound))
     try:
         simulation = _simulate(plan.document, task, options, config)
     except (ContactPlanError, RuntimeError) as exc:
         times["cpu"] = _cpu_s()
+        times["cpu_simulate"] = times["cpu"] - times["cpu_start"] - times["cpu_plan"]
         return EpisodeResult(task, EpisodeStatus.SIMULATION_FAILED, f"{type(exc).__name__}: {exc}", times=times, **outcome)
     times["simulate"] = time.perf_counter() - started - times["plan"]
+    times["cpu_simulate"] = _cpu_s() - times["cpu_start"] - times["cpu_plan"]
+    if not simulation.metrics.get("reachable", True):
+        point = simulation.metrics.get("unreachable_point")
+        times["cpu"] = _cpu_s()
+        return EpisodeResult(task, EpisodeStatus.UNREACHABLE, f"the plan leaves the {spec.robot}'s reach at {point} m", times=times, **outcome)
     position_error = float(simulation.metrics["final_position_error_m"])
     angle_error = float(simulation.metrics["final_angle_error_rad"])
     success = position_error <= spec.success_position_m and angle_error <= spec.success_angle_rad
@@ -170,6 +173,7 @@ def execute(request: tuple[EpisodeTask, EpisodeOptions, int]) -> EpisodeResult:
         data = _record(simulation, slider, task, plan.document, spec)
     times["record"] = time.perf_counter() - started - times["plan"] - times["simulate"]
     times["cpu"], times["peak_rss_mb"] = _cpu_s(), _peak_rss_mb()
+    times["cpu_record"] = times["cpu"] - times["cpu_start"] - times["cpu_plan"] - times["cpu_simulate"]
     return EpisodeResult(
         task, status, message, final_position_error_m=position_error, final_angle_error_rad=angle_error,
         replans=int(simulation.metrics.get("replans", 0)), times=times, data=data, **outcome,

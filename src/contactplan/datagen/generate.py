@@ -26,7 +26,7 @@ from pathlib import Path
 from typing import Callable
 
 from contactplan.datagen.engines import make_engine
-from contactplan.datagen.episode import EpisodeOptions, EpisodeResult, EpisodeStatus, check_robot, execute
+from contactplan.datagen.episode import EpisodeOptions, EpisodeResult, EpisodeStatus, execute
 from contactplan.datagen.formats import create_store, episode_metadata, open_store
 from contactplan.datagen.manifest import FOLDER, DirectoryLock, Journal, Manifest, Staging, check_target, write_manifest
 from contactplan.datagen.spec import DatasetSpec, RunOptions
@@ -199,14 +199,13 @@ def generate(
     what each episode's process runs (:func:`~contactplan.datagen.episode.execute`).
 
     Raises:
-        InputError: before anything is written — an unknown robot, an ``out`` that holds
+        InputError: before anything is written — an ``out`` that holds
             something else (another dataset, or files that are not one), an engine that
             cannot start (an unreachable Ray address).
     """
     from tqdm import tqdm
 
     out = Path(out)
-    check_robot(spec.robot)
     manifest = Manifest(spec.format, spec)
     continuing = check_target(out, manifest)
     episode_options = EpisodeOptions(spec, log_level)

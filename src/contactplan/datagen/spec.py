@@ -50,6 +50,8 @@ tightens the certificate or polishes a plan with a weak one (localizing matrices
 refinement, improvement rounds): on four public box instances, planning CPU time
 4.5 / 19.5 / 10.4 / 12.6 s → 4.5 / 8.1 / 5.2 / 4.6 s, costs +0 / 0 / 4.6 / 8.8 %."""
 ROBOTS = ("finger", "iiwa")
+LEGACY_SIM_TIME_STEP_S = 0.001
+"""The simulation's step of a stored spec that names none (made before the spec held it)."""
 ENGINES = ("local", "ray")
 RANGE_KEYS = ("friction_table", "friction_pusher", "mass_kg", "scale")
 
@@ -181,6 +183,9 @@ class DatasetSpec:
             public-protocol box draws it raised the success rate from 18 % (4 of 22) to
             4 of 4 and cut the CPU time per successful episode from 90 s to 19 s
             (benchmarks/RESULTS.md, demonstration datasets).
+        sim_time_step_s: period of the simulation's discrete MultibodyPlant
+            (``SimConfig.time_step_s``; the simulation's own default is 1 ms).
+            SIM_TIME_STEP_DOC
         planner_threads: threads one episode's planner uses (relaxation, rounding).
         planner: a preset of :data:`PLANNERS` (default ``"fast"``: a dataset needs plans,
             not tight certificates).
@@ -198,6 +203,7 @@ class DatasetSpec:
     success_position_m: float = 0.01
     success_angle_rad: float = math.radians(5.0)
     replans: int = 2
+    sim_time_step_s: float = 0.001
     planner_threads: int = 1
     planner: str = "fast"
     randomization: Randomization = field(default_factory=Randomization)
@@ -221,7 +227,7 @@ class DatasetSpec:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not low <= value <= high:
                 raise InputError(f"{name} must be an integer in [{low}, {high}]; got {value!r}.")
-        for name in ("success_position_m", "success_angle_rad"):
+        for name in ("success_position_m", "success_angle_rad", "sim_time_step_s"):
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise InputError(f"{name} must be a positive number; got {value!r}.")
@@ -235,6 +241,7 @@ class DatasetSpec:
     def from_json(cls, data: dict) -> "DatasetSpec":
         try:
             kwargs = {f.name: data[f.name] for f in fields(cls) if f.name in data}
+            kwargs.setdefault("sim_time_step_s", LEGACY_SIM_TIME_STEP_S)
             kwargs["randomization"] = Randomization(**{k: _tuple(v) for k, v in data.get("randomization", {}).items()})
         except TypeError as exc:
             raise InputError(f"malformed dataset spec: {exc}") from None
