@@ -67,7 +67,7 @@ def run(args) -> dict:
     randomization = Randomization.load(args.randomize) if args.randomize else Randomization()
     spec = DatasetSpec(
         seed=args.seed, sliders=tuple(args.sliders.split(",")), robot=args.robot, format=args.format,
-        replans=args.replan, planner=args.planner, randomization=randomization,
+        replans=args.replan, planner=args.planner, randomization=randomization, sim_time_step_s=args.sim_step,
     )
     out = Path(args.out_root) / f"{args.tag}_{args.engine}_{spec.digest[:10]}"
     shutil.rmtree(out, ignore_errors=True)
@@ -105,8 +105,8 @@ def run(args) -> dict:
 def _table(rows: list[dict]) -> str:
     lines = [
         "| tag | engine | robot | sliders | planner | replan | episodes | draws | success | wall s | ep/h | CPU s/draw (median) "
-        "| CPU s/draw start/plan/sim/record (mean) | CPU s/success | efficiency | peak MB | writer s/ep | 64-core ep/h | hash | load |",
-        "|" + "---|" * 20,
+        "| sim step ms | CPU s/draw start/plan/sim/record (mean) | CPU s/success | efficiency | peak MB | writer s/ep | 64-core ep/h | hash | load |",
+        "|" + "---|" * 21,
     ]
     for r in rows:
         s = r["spec"]
@@ -115,7 +115,7 @@ def _table(rows: list[dict]) -> str:
         lines.append(
             f"| {r['tag']} | {r['engine']} | {s.get('robot', 'finger')} | {','.join(s['sliders'])} | {s['planner']} | {s['replans']} "
             f"| {r['episodes']} | {r['draws']} | {r['success_rate']:.0%} | {r['wall_time_s']:.0f} | {r['episodes_per_hour']:.0f} "
-            f"| {r['cpu_s_per_draw_median']:.1f} | {parts} | {r['cpu_s_per_success']:.1f} | {r['parallel_efficiency']:.2f} | {r['peak_rss_mb_max']:.0f} | {r['writer_s_per_episode']:.3f} "
+            f"| {r['cpu_s_per_draw_median']:.1f} | {1e3 * s.get('sim_time_step_s', 0.001):g} | {parts} | {r['cpu_s_per_success']:.1f} | {r['parallel_efficiency']:.2f} | {r['peak_rss_mb_max']:.0f} | {r['writer_s_per_episode']:.3f} "
             f"| {r['estimate_64_cores_episodes_per_hour']:.0f} | {r['content_hash'][:8]} | {r['load_average_1min']:.1f} |"
         )
     pairs = {}
@@ -142,6 +142,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--format", default="zarr")
     parser.add_argument("--planner", default=DatasetSpec.planner, help="planner preset (default: the dataset default)")
     parser.add_argument("--replan", type=int, default=DatasetSpec.replans, help="replans (default: the dataset default)")
+    parser.add_argument("--sim-step", type=float, default=DatasetSpec.sim_time_step_s, help="the plant's time step (s)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--randomize", default=None)
     parser.add_argument("--tag", default="run")

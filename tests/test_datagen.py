@@ -80,6 +80,8 @@ def test_spec_rejects_bad_values():
         RunOptions(episodes=3, address="127.0.0.1:6379")
     with pytest.raises(InputError, match="sim_time_step_s"):
         DatasetSpec(sim_time_step_s=0.0)
+    with pytest.raises(InputError, match="at most 10 ms"):
+        DatasetSpec(sim_time_step_s=0.02)
 
 
 def test_a_stored_spec_without_a_time_step_keeps_the_step_it_was_simulated_at():
@@ -325,6 +327,8 @@ def test_cli_refuses_bad_input_with_one_line_and_writes_nothing(tmp_path, capsys
     out = tmp_path / "new"
     assert main(["generate", "--episodes", "3", "--out", str(out), "--sliders", "box,blob"]) == 2
     assert "unknown slider 'blob'" in capsys.readouterr().err and not out.exists()
+    assert main(["generate", "--episodes", "3", "--out", str(out), "--sim-step-ms", "25"]) == 2
+    assert "at most 10 ms" in capsys.readouterr().err and not out.exists()
     assert main(["generate", "--episodes", "3", "--out", str(out), "--engine", "ray", "--address", "127.0.0.1:9"]) == 2
     err = capsys.readouterr().err
     assert "cannot reach the Ray cluster" in err and len(err.strip().splitlines()) == 1 and not out.exists()

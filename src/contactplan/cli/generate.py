@@ -14,6 +14,7 @@ log = logging.getLogger("contactplan")
 SPEC_OPTIONS = {
     "format": "format", "seed": "seed", "sliders": "sliders", "robot": "robot", "image_size": "image_size",
     "fps": "fps", "keep_failures": "keep_failures", "replan": "replans", "planner": "planner",
+    "sim_step_ms": "sim_time_step_s",
 }
 """CLI option → DatasetSpec field."""
 
@@ -44,6 +45,10 @@ def add_parser(sub) -> None:
         help="planner preset: fast (default: no localizing, refinement or improvement rounds; about half the "
         "planning time, plans a few %% dearer, looser bounds) or default (the planner's own defaults)",
     )
+    p.add_argument(
+        "--sim-step-ms", type=float, default=None, metavar="MS",
+        help="period of the simulation's plant and of the arm's IK in ms (default 4; contactplan simulate: 1)",
+    )
     p.add_argument("--max-attempts", type=int, default=None, metavar="M", help="draws tried at most (default 5 x episodes + 10)")
     p.add_argument("--resume", action="store_true", help="continue the dataset in --out with the settings it was made with")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -52,6 +57,8 @@ def add_parser(sub) -> None:
 def _given(args) -> dict:
     """The spec fields set on the command line."""
     given = {field: getattr(args, option) for option, field in SPEC_OPTIONS.items() if getattr(args, option) is not None}
+    if "sim_time_step_s" in given:
+        given["sim_time_step_s"] = given["sim_time_step_s"] / 1000.0
     if "sliders" in given:
         given["sliders"] = tuple(s.strip() for s in given["sliders"].split(",") if s.strip())
     if args.randomize is not None:

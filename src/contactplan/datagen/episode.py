@@ -97,10 +97,15 @@ class EpisodeResult:
 
 
 def _sim_config(task: EpisodeTask, options: EpisodeOptions):
+    """The simulation of ``task``: the spec's robot, the plant and the arm's differential IK
+    stepped every ``spec.sim_time_step_s``, the slider misplaced by the draw's offset."""
     from contactplan.sim import SimConfig
+    from contactplan.sim.iiwa import IiwaConfig
 
-    spec = options.spec
-    return SimConfig(robot=spec.robot, start_offset=task.start_offset, time_step_s=spec.sim_time_step_s)
+    step = options.spec.sim_time_step_s
+    return SimConfig(
+        robot=options.spec.robot, start_offset=task.start_offset, time_step_s=step, iiwa=IiwaConfig(ik_time_step_s=step)
+    )
 
 
 def _peak_rss_mb() -> float:

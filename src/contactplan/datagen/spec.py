@@ -50,6 +50,8 @@ tightens the certificate or polishes a plan with a weak one (localizing matrices
 refinement, improvement rounds): on four public box instances, planning CPU time
 4.5 / 19.5 / 10.4 / 12.6 s → 4.5 / 8.1 / 5.2 / 4.6 s, costs +0 / 0 / 4.6 / 8.8 %."""
 ROBOTS = ("finger", "iiwa")
+MAX_SIM_TIME_STEP_S = 0.01
+"""The coarsest plant step a dataset accepts (s): the simulation records every 20 ms."""
 LEGACY_SIM_TIME_STEP_S = 0.001
 """The simulation's step of a stored spec that names none (made before the spec held it)."""
 ENGINES = ("local", "ray")
@@ -183,9 +185,13 @@ class DatasetSpec:
             public-protocol box draws it raised the success rate from 18 % (4 of 22) to
             4 of 4 and cut the CPU time per successful episode from 90 s to 19 s
             (benchmarks/RESULTS.md, demonstration datasets).
-        sim_time_step_s: period of the simulation's discrete MultibodyPlant
-            (``SimConfig.time_step_s``; the simulation's own default is 1 ms).
-            SIM_TIME_STEP_DOC
+        sim_time_step_s: period of the simulation's discrete MultibodyPlant and of the
+            arm's differential IK (``SimConfig.time_step_s``, ``IiwaConfig.ik_time_step_s``;
+            the simulation's own defaults are 1 ms). Default 4 ms: on public-protocol box
+            draws the same closed-loop success as at 1 ms for 0.6 (finger) and 0.3 (iiwa)
+            times the CPU time per episode; open loop, the same plans end up to 37 mm /
+            10° away from their 1 ms runs (2 ms: 11 mm / 4°), so a dataset made at 4 ms
+            follows slightly different contact dynamics (benchmarks/RESULTS.md).
         planner_threads: threads one episode's planner uses (relaxation, rounding).
         planner: a preset of :data:`PLANNERS` (default ``"fast"``: a dataset needs plans,
             not tight certificates).
@@ -203,7 +209,7 @@ class DatasetSpec:
     success_position_m: float = 0.01
     success_angle_rad: float = math.radians(5.0)
     replans: int = 2
-    sim_time_step_s: float = 0.001
+    sim_time_step_s: float = 0.004
     planner_threads: int = 1
     planner: str = "fast"
     randomization: Randomization = field(default_factory=Randomization)
@@ -231,6 +237,8 @@ class DatasetSpec:
             value = getattr(self, name)
             if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
                 raise InputError(f"{name} must be a positive number; got {value!r}.")
+        if self.sim_time_step_s > MAX_SIM_TIME_STEP_S:
+            raise InputError(f"the simulation's time step must be at most {1e3 * MAX_SIM_TIME_STEP_S:g} ms; got {1e3 * self.sim_time_step_s:g} ms.")
 
     def to_json(self) -> dict:
         data = asdict(self)
