@@ -228,13 +228,6 @@ class PlanFollower:
         return _body(plan_pose, plan_pusher)
 
 
-def _off_goal(pose: np.ndarray, goal: np.ndarray, mpc: MPCConfig) -> bool:
-    return (
-        float(np.linalg.norm(pose[:2] - goal[:2])) > mpc.replan_position_m
-        or abs(float(wrap_angle(pose[2] - goal[2]))) > mpc.replan_angle_rad
-    )
-
-
 def simulate_closed_loop(
     document: dict,
     config: SimConfig | None = None,
@@ -253,10 +246,12 @@ def simulate_closed_loop(
     followed from that far into it; the solves' measured wall times are in the metrics
     (``resolve_times_s``), to compare with that budget.
 
-    With ``replan`` (e.g. :func:`contactplan.sim.replan.replanner`), a plan that ends
-    with the slider more than ``mpc.replan_position_m`` or ``mpc.replan_angle_rad`` from
-    the goal is followed by a new one, ``replan(pose, pusher)`` from the measured slider
-    pose and pusher position, at most ``mpc.max_replans`` times. A failed replan ends the
+    A plan that ends with the slider more than ``mpc.goal_position_m`` or ``mpc.goal_angle_rad``
+    from the goal is followed by a corrective contact (:func:`contactplan.sim.correct.corrective_plan`,
+    the fixed-sequence NLP with one contact more; the planner is not run), at most
+    ``mpc.max_corrections`` times. After those, with ``replan`` (e.g.
+    :func:`contactplan.sim.replan.replanner`), by a new plan ``replan(pose, pusher)`` from the
+    measured slider pose and pusher position, at most ``mpc.max_replans`` times. A failed replan ends the
     run (logged), it does not raise. ``meshcat``: a pydrake Meshcat to draw in and record the run.
 
     Raises:

@@ -3,19 +3,22 @@
 :class:`ClosedLoopRun` steps the simulation one control period at a time: it swaps in a plan
 solved again from the measured state once its latency budget has passed, asks for such a
 solve after a contact that another follows and every ``resolve_period_s`` inside a contact,
-plans again at the end if a replanner is given and the slider is off the goal, and otherwise
+adds a corrective contact at the end when the slider is off the goal (and plans again after
+those if a replanner is given), and otherwise
 fixes the pusher command ramp the :class:`~contactplan.sim.closed_loop.PlanFollower` chooses.
 """
 
 from __future__ import annotations
 
 import logging
+import time
 from collections import Counter
 
 import numpy as np
 
 from contactplan.errors import ContactPlanError
-from contactplan.pushing.reference import wrap_angle
+from contactplan.pushing.sequence import SequenceConfig
+from contactplan.sim.correct import corrective_plan, off_goal
 from contactplan.sim.mpc import MPCConfig
 from contactplan.sim.open_loop import PlanMotion
 from contactplan.sim.scene import SimConfig
@@ -24,13 +27,6 @@ log = logging.getLogger(__name__)
 
 MAX_DURATION_FACTOR = 3.0
 """A run stops at the latest after this many times the first plan's duration (plus 10 s)."""
-
-
-def _off_goal(pose: np.ndarray, goal: np.ndarray, mpc: MPCConfig) -> bool:
-    return (
-        float(np.linalg.norm(pose[:2] - goal[:2])) > mpc.replan_position_m
-        or abs(float(wrap_angle(pose[2] - goal[2]))) > mpc.replan_angle_rad
-    )
 
 
 class _Execution:
@@ -93,7 +89,7 @@ class ClosedLoopRun:
         self.pending = None
         self.t = 0.0
         self.limit_s = config.hold_s + MAX_DURATION_FACTOR * self.execution.motion.t[-1] + 10.0
-        self.stats = {"families": Counter(), "delays": 0.0, "replan_times": [], "replan_costs": [], "resolve_times": [], "resolve_failures": 0}
+        self.stats = {"families": Counter(), "delays": 0.0, "replan_times": [], "replan_costs": [], "resolve_times": [], "resolve_failures": 0, "corrections": []}
 
     def _new(self, document: dict, origin_s: float) -> _Execution:
         return _Execution(document, origin_s, self.mpc, self.config.friction_pusher, self.follower_type)
@@ -105,9 +101,20 @@ class ClosedLoopRun:
         self.recorder.motion = new.motion
 
     def _end_or_replan(self) -> bool:
-        """At the end of the plan: True to stop; else a new plan has been swapped in."""
-        pose = self.recorder.pose()
-        if self.replan is None or len(self.stats["replan_times"]) >= self.mpc.max_replans or not _off_goal(pose, self.execution.motion.goal, self.mpc):
+        """At the end of the plan: True to stop; else a corrective contact or a new plan has
+        been swapped in."""
+        pose, mpc = self.recorder.pose(), self.mpc
+        if not off_goal(pose, self.execution.motion.goal, mpc.goal_position_m, mpc.goal_angle_rad):
+            return True
+        if len(self.stats["corrections"]) < mpc.max_corrections:
+            started = time.perf_counter()
+            document = corrective_plan(self.execution.document, pose, self.recorder.pusher_position(), self.config.reference or SequenceConfig())
+            self.stats["corrections"].append(time.perf_counter() - started)
+            if document is not None:
+                self._swap(self._new(document, self.t))
+                log.info("closed loop: corrective contact %d, %.1f s", len(self.stats["corrections"]), self.execution.motion.t[-1])
+                return False
+        if self.replan is None or len(self.stats["replan_times"]) >= mpc.max_replans:
             return True
         try:
             document = self.replan(pose, self.recorder.pusher_position())
@@ -174,6 +181,8 @@ class ClosedLoopRun:
             "resolves": len(s["resolve_times"]) - s["resolve_failures"],
             "resolve_failures": s["resolve_failures"],
             "resolve_times_s": s["resolve_times"],
+            "corrections": len(s["corrections"]),
+            "correction_solve_times_s": s["corrections"],
             "replans": len(s["replan_times"]),
             "replan_times_s": s["replan_times"],
             "replan_costs": s["replan_costs"],

@@ -63,8 +63,10 @@ class MPCConfig:
         approach_speed_mps: ... at this speed at most.
         free_clearance_m: distance the pusher command keeps from the measured slider out of
             contact (less only where the plan itself comes closer).
-        replan_position_m, replan_angle_rad: final error against the goal above which the
-            closed loop, given a replanner, plans again from the measured state ...
+        goal_position_m, goal_angle_rad: final error against the goal above which the
+            closed loop adds a corrective contact (:mod:`contactplan.sim.correct`) ...
+        max_corrections: ... at most this many times, and then, given a replanner, plans
+            again from the measured state ...
         max_replans: ... at most this many times.
         model: the pusher–slider model the MPC predicts with: ``"quartic"`` (the convex quartic
             fitted to the slider's exact limit surface, :mod:`contactplan.pushing.force_motion`)
@@ -93,8 +95,9 @@ class MPCConfig:
     max_speed_mps: float = 0.2
     max_free_speed_mps: float = 0.3
     free_clearance_m: float = 0.005
-    replan_position_m: float = 0.01
-    replan_angle_rad: float = math.radians(5.0)
+    goal_position_m: float = 0.01
+    goal_angle_rad: float = math.radians(5.0)
+    max_corrections: int = 2
     max_replans: int = 2
     contact_margin_m: float = 0.015
     settle_position_m: float = 0.003

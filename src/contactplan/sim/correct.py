@@ -1,0 +1,105 @@
+"""Corrective contacts: one more push when a plan has ended with the slider off its goal.
+
+A plan's last contact can end with the slider off the goal in a way that contact cannot
+take back: its contact point is fixed, and a pusher that sticks at one point moves the
+slider inside that point's motion cone only (a sideways error, or a turn without a
+translation, is out of its reach). When the executed plan has ended and the slider rests
+more than the success tolerance from the goal, the closed loop adds one contact: for the
+faces of the slider in turn, ranked by how well pushing along their inward normal
+n_S moves the slider towards the goal (the displacement d_S = R_WSᵀ (p_WG − p_WS) in the
+slider frame, score d_S · n_S / ‖d_S‖), it solves the one-contact chain
+free → face → free from the measured state to the goal with the fixed-sequence NLP of
+:func:`contactplan.pushing.sequence.resolve_sequence` (sticking, inside the friction
+margin, the contact point free), and takes the first face whose solution reaches the goal
+exactly; if none does, the solution that ends nearest to it (the chain with a soft goal),
+so that the next correction starts closer. The mode sequence grows by one contact per
+correction; the planner is not run again.
+"""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+
+from contactplan.pushing.problem import rotation
+from contactplan.pushing.reference import wrap_angle
+from contactplan.pushing.sequence import SequenceConfig, SequenceStatus, resolve_sequence
+
+log = logging.getLogger(__name__)
+
+_HEADER = ("format", "slider", "mass", "pusher_radius", "friction", "limit_surface", "integration", "goal", "pusher_goal")
+
+
+def inward_normals(vertices: np.ndarray) -> np.ndarray:
+    """(N, 2) inward unit normals of the faces v_i → v_{i+1} of a counter-clockwise polygon."""
+    edges = np.roll(vertices, -1, axis=0) - vertices
+    normals = np.column_stack([-edges[:, 1], edges[:, 0]])
+    return normals / np.linalg.norm(normals, axis=1, keepdims=True)
+
+
+def ranked_faces(document: dict, pose: np.ndarray) -> list[int]:
+    """The slider's faces, best first for pushing the slider at ``pose`` towards the goal
+    (score d_S · n_S / ‖d_S‖; a pure turn ranks the faces by their index)."""
+    vertices = np.asarray(document["slider"]["vertices"], dtype=float)
+    d_S = rotation(pose[2]).T @ (np.asarray(document["goal"][:2], dtype=float) - pose[:2])
+    length = float(np.linalg.norm(d_S))
+    if length < 1e-6:
+        return list(range(len(vertices)))
+    score = inward_normals(vertices) @ (d_S / length)
+    return [int(i) for i in np.argsort(-score, kind="stable")]
+
+
+def _one_contact(document: dict, face: int, pose: np.ndarray, pusher: np.ndarray) -> dict:
+    """A plan skeleton free → contact on ``face`` → free from (``pose``, ``pusher``) to the goal:
+    the knots only seed the NLP (the turn sets its knot count; the pusher the contact point)."""
+    vertices = np.asarray(document["slider"]["vertices"], dtype=float)
+    goal = np.asarray(document["goal"], dtype=float)
+    end = np.array([goal[0], goal[1], pose[2] + float(wrap_angle(goal[2] - pose[2]))])
+    radius = float(document["pusher_radius"])
+    middle_S = 0.5 * (vertices[face] + vertices[(face + 1) % len(vertices)]) - radius * inward_normals(vertices)[face]
+    knots = [{"t": 0.0, "mode": "free_correction_in", "slider": list(map(float, pose)), "pusher": list(map(float, pusher)), "force": [0.0, 0.0], "contact_face": None}]
+    for k, s in enumerate(np.linspace(0.0, 1.0, 3)):
+        slider = (1 - s) * pose + s * end
+        p_WP = slider[:2] + rotation(slider[2]) @ middle_S
+        knots.append({"t": 1.0 + k, "mode": f"face_{face}_correction", "slider": list(map(float, slider)), "pusher": list(map(float, p_WP)), "force": [0.0, 0.0], "contact_face": face})
+    knots.append({"t": 4.0, "mode": "free_correction_out", "slider": list(map(float, end)), "pusher": list(map(float, document["pusher_goal"])), "force": [0.0, 0.0], "contact_face": None})
+    header = {key: document[key] for key in _HEADER if key in document}
+    return {**header, "start": list(map(float, pose)), "pusher_start": list(map(float, pusher)), "modes": [k["mode"] for k in knots], "knots": knots}
+
+
+def _miss(document: dict, plan: dict) -> float:
+    """How far ``plan`` ends from the goal of ``document``: position (m) + angle (rad) × 0.1 m."""
+    end, goal = np.asarray(plan["knots"][-1]["slider"], dtype=float), np.asarray(document["goal"], dtype=float)
+    return float(np.linalg.norm(end[:2] - goal[:2]) + 0.1 * abs(float(wrap_angle(end[2] - goal[2]))))
+
+
+FACES_TRIED = 4
+"""Faces a correction tries, best ranked first."""
+
+
+def corrective_plan(document: dict, pose: np.ndarray, pusher: np.ndarray, config: SequenceConfig, tries: int = FACES_TRIED) -> dict | None:
+    """One more contact from the measured slider ``pose`` and pusher centre ``pusher`` (W) to
+    the goal of plan ``document`` (see module docstring), trying at most ``tries`` faces;
+    None when no face gives a solution."""
+    pose, pusher = np.asarray(pose, dtype=float), np.asarray(pusher, dtype=float)
+    nearest: dict | None = None
+    for face in ranked_faces(document, pose)[:tries]:
+        solution = resolve_sequence(_one_contact(document, face, pose, pusher), config, pose, pusher)
+        if solution.status is not SequenceStatus.SOLVED:
+            continue
+        plan = solution.document
+        if plan["stats"]["sequence"]["goal_reached"]:
+            log.info("correction: face %d reaches the goal (%.2f s)", face, solution.solve_time_s)
+            return plan
+        if nearest is None or _miss(document, plan) < _miss(document, nearest):
+            nearest = plan
+    if nearest is not None:
+        log.info("correction: no face reaches the goal; the nearest ends %.1f mm off", 1e3 * _miss(document, nearest))
+    return nearest
+
+
+def off_goal(pose: np.ndarray, goal: np.ndarray, position_m: float, angle_rad: float) -> bool:
+    """Whether ``pose`` lies more than ``position_m`` or ``angle_rad`` from ``goal``."""
+    return float(np.linalg.norm(pose[:2] - goal[:2])) > position_m or abs(float(wrap_angle(pose[2] - goal[2]))) > angle_rad
+
