@@ -170,6 +170,14 @@ class PlanFollower:
         self.command = self.command + velocity * dt
         return np.concatenate([self.command, velocity])
 
+    def on_face(self, pose: np.ndarray, pusher: np.ndarray) -> bool:
+        """Whether a contact phase's controller is running and the pusher is on its face."""
+        if self.active is None or not isinstance(self.active[1], FaceMPC):
+            return False
+        face = self.active[1].face
+        p_SP = _body(pose, pusher)
+        return not self._lost(face, p_SP, face.position_of(p_SP))
+
     def _lost(self, face: FaceModel, p_SP: np.ndarray, a: float) -> bool:
         """Whether the pusher at ``p_SP`` (slider frame) is off ``face``: farther than
         ``contact_gap_m`` from it, or beyond one of its ends."""

@@ -39,6 +39,11 @@ class _Execution:
         self.follower = follower_type(document, self.motion, mpc, mu)
         self.resolved_after: set[int] = set()
         self.last_solve_s = 0.0
+        self.rank = _contact_ranks(document, self.motion, self.follower.phases)
+
+    def _next_rank(self, index: int) -> int:
+        """The rank among the plan's contact segments of the first contact phase from ``index`` on."""
+        return next(self.rank[j] for j in range(index, len(self.rank)) if self.rank[j] is not None)
 
     def contacts_done(self, t: float) -> int | None:
         """How many contact phases lie behind, when ``t`` falls in a free phase that follows a
@@ -50,7 +55,7 @@ class _Execution:
             return None
         if not any(p.face is not None for p in cut[index + 1 :]):
             return None
-        return sum(p.face is not None for p in cut[:index])
+        return self._next_rank(index)
 
     def in_contact(self, t: float, mpc: MPCConfig) -> tuple[int, float] | None:
         """(index of the contact, fraction of it done) when ``t`` falls in a contact phase at
@@ -64,7 +69,29 @@ class _Execution:
             return None
         if t_plan - max(phase.t_start_s, self.last_solve_s) < mpc.resolve_period_s:
             return None
-        return sum(p.face is not None for p in f.phases[:index]), (t_plan - phase.t_start_s) / (phase.t_end_s - phase.t_start_s)
+        return self.rank[index], (t_plan - phase.t_start_s) / (phase.t_end_s - phase.t_start_s)
+
+
+def _contact_ranks(document: dict, motion: PlanMotion, phases) -> list[int | None]:
+    """Per phase, the rank of its contact among the plan's contact segments (None: free).
+
+    Phases follow the forces and segments the mode names; a contact segment without force
+    (a touch that moves nothing) has no phase, so the two counts differ after one."""
+    from contactplan.pushing.sequence import segments
+
+    rank_of_knot: dict[int, int] = {}
+    for rank, seg in enumerate(s for s in segments(document) if s.face is not None):
+        rank_of_knot.update({k: rank for k in seg.knots})
+    ranks: list[int | None] = []
+    for phase in phases:
+        if phase.face is None:
+            ranks.append(None)
+            continue
+        first = (k for k in range(len(motion.t) - 1) if motion.contact[k] and motion.t[k] <= phase.t_start_s + 1e-9 < motion.t[k + 1])
+        k = next(first, None)
+        previous = max((r for r in ranks if r is not None), default=-1)
+        ranks.append(rank_of_knot.get(k, previous + 1) if k is not None else previous + 1)
+    return ranks
 
 
 def _resolve(execution: _Execution, pose, pusher, config: SimConfig, done: int, progress: float | None = None):
@@ -132,7 +159,10 @@ class ClosedLoopRun:
             return
         e, mpc = self.execution, self.mpc
         done = e.contacts_done(self.t) if mpc.resolve_contacts else None
-        inside = e.in_contact(self.t, mpc) if mpc.resolve_in_contact else None
+        # Inside a contact only while the pusher is on its face: off it, the follower brings
+        # it back first, and a solve would pin the contact point where the pusher is not.
+        on_face = e.follower.on_face(self.recorder.pose(), self.recorder.pusher_position())
+        inside = e.in_contact(self.t, mpc) if mpc.resolve_in_contact and on_face else None
         if inside is None and (done is None or done in e.resolved_after):
             return
         done, progress = inside if inside is not None else (done, None)
