@@ -142,6 +142,8 @@ def summarize(entries: list[dict], runs) -> list[dict]:
                     "saturations": sum(m["saturations"] for m in executed),
                     "sim_wall_median_s": _median([m["wall_time_s"] for m in executed]),
                     "resolves": sum(m.get("resolves", 0) for m in executed),
+                    "corrections": sum(m.get("corrections", 0) for m in executed),
+                    "corrected": sum(m.get("corrections", 0) > 0 for m in executed),
                     "replans": sum(m.get("replans", 0) for m in executed),
                     "errors": sum(e["error"] is not None for e in selected),
                 }
@@ -153,13 +155,13 @@ def markdown_table(rows: list[dict]) -> str:
     head = (
         "| run | slider | success / n | reachable | success / reachable | final position error median / max (mm) | "
         "final angle error median / max (°) | tracking RMS median (mm) | unintended contacts | saturations | "
-        "sim wall time median (s) |\n|---|---|---|---|---|---|---|---|---|---|---|\n"
+        "sim wall time median (s) | runs corrected (contacts added) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n"
     )
     lines = [
         f"| {r['run'].replace('_', ' ')} | {r['slider']} | **{r['success']} / {r['instances']}** | {r['reachable']} "
         f"| {r['success']} / {r['reachable']} | {r['position_median_mm']:.1f} / {r['position_max_mm']:.1f} "
         f"| {r['angle_median_deg']:.1f} / {r['angle_max_deg']:.1f} | {r['tracking_rms_median_mm']:.2f} "
-        f"| {r['unintended_contacts']} | {r['saturations']} | {r['sim_wall_median_s']:.1f} |"
+        f"| {r['unintended_contacts']} | {r['saturations']} | {r['sim_wall_median_s']:.1f} | {r['corrected']} ({r['corrections']}) |"
         for r in rows
     ]
     return head + "\n".join(lines) + "\n"

@@ -174,14 +174,14 @@ def test_plan_phases_and_face_models():
     assert face.v0 == pytest.approx([-HALF, HALF]) and face.length_m == pytest.approx(2 * HALF)
 
 
-@pytest.mark.xfail(strict=True, reason="known regression of the closed loop with the quartic force-motion model and damped "
-                   "contacts: 14.9 mm / 3.1 deg from the goal against the test's 5 mm / 1 deg (open loop 21 mm); see issue 18's note")
+@pytest.mark.xfail(strict=True, reason="known regression of the MPC alone (no corrective contact) with the quartic force-motion model "
+                   "and damped contacts: 14.9 mm / 3.1 deg from the goal against the test's 5 mm / 1 deg (open loop 21 mm)")
 def test_closed_loop_corrects_a_misplaced_slider_that_open_loop_does_not():
     knots = push_knots(contact_y=0.05, force_angle=0.0, kappa=0.3, steps=8, t0=2.0)
     document = plan_document([knot(0.0, [0.0, 0.0, 0.0], (-0.3, 0.0)), *knots])
     config = SimConfig(robot="finger", start_offset=(0.01, -0.01, 0.05))
     open_loop = simulate_plan(document, config).metrics
-    closed_loop = simulate_closed_loop(document, config).metrics
+    closed_loop = simulate_closed_loop(document, config, MPCConfig(max_corrections=0)).metrics
     assert open_loop["final_position_error_m"] > 0.01
     assert closed_loop["final_position_error_m"] < 0.005
     assert closed_loop["final_angle_error_rad"] < math.radians(1.0)
@@ -250,9 +250,9 @@ def test_closed_loop_plans_again_when_it_ends_off_the_goal(tmp_path, capsys):
     retreat = knot(pushing[-1]["t"] + 2.0, pushing[-1]["slider"], (-0.3, 0.0))
     document = plan_document([knot(0.0, [0.0, 0.0, 0.0], (-0.3, 0.0)), *pushing, retreat])
     config = SimConfig(robot="finger", start_offset=(-0.04, 0.04, 0.35))
-    alone = simulate_closed_loop(document, config).metrics
+    alone = simulate_closed_loop(document, config, MPCConfig(max_corrections=0)).metrics
     assert alone["final_position_error_m"] > 0.01 or alone["final_angle_error_rad"] > math.radians(5.0)
-    again = simulate_closed_loop(document, config, replan=replanner(document)).metrics
+    again = simulate_closed_loop(document, config, MPCConfig(max_corrections=0), replan=replanner(document)).metrics
     assert 1 <= again["replans"] <= MPCConfig().max_replans and len(again["replan_costs"]) == again["replans"]
     assert again["final_position_error_m"] < 0.01
     assert again["final_angle_error_rad"] < math.radians(5.0)

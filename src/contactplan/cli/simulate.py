@@ -34,6 +34,14 @@ def add_parser(sub) -> None:
     p.add_argument("--time-step", type=float, default=None, help="plant time step in s (default 1e-3)")
     p.add_argument("--no-media", action="store_true", help="skip the PNG figure and the HTML recording")
     p.add_argument(
+        "--corrections",
+        type=int,
+        default=2,
+        metavar="N",
+        help="closed loop: if the slider ends more than 1 cm or 5 deg from the goal, add one corrective contact "
+        "(solved from the measured pose on the plan's slider; the planner is not run), up to N times (default 2; 0: none)",
+    )
+    p.add_argument(
         "--replan",
         type=int,
         default=0,
@@ -80,6 +88,8 @@ def run(args) -> int:
 
     if args.replan < 0 or (args.replan and not args.closed_loop):
         raise InputError(f"--replan N needs --closed-loop and N ≥ 0; got {args.replan}.")
+    if args.corrections < 0:
+        raise InputError(f"--corrections N needs N ≥ 0; got {args.corrections}.")
     document = checked_pushing_plan(args.plan)
     config = _config(args)
     files = ("sim.json",) if args.no_media else ("sim.json", "sim.png", "sim.html")
@@ -94,13 +104,14 @@ def run(args) -> int:
         meshcat = Meshcat()
         if args.meshcat:
             logs.stage(log, "meshcat: %s", meshcat.web_url())
-    how = f"closed loop (hybrid MPC{f', up to {args.replan} new plan(s)' if args.replan else ''})" if args.closed_loop else "open loop"
+    extras = f", up to {args.corrections} corrective contact(s)" + (f", up to {args.replan} new plan(s)" if args.replan else "")
+    how = f"closed loop (hybrid MPC{extras})" if args.closed_loop else "open loop"
     logs.stage(log, "simulating %s on the %s in Drake, %s", args.plan, args.robot, how)
     if args.closed_loop:
         from contactplan.sim.replan import replanner
 
         replan = replanner(document) if args.replan else None
-        simulation = simulate_closed_loop(document, config, MPCConfig(max_replans=args.replan), replan, meshcat=meshcat)
+        simulation = simulate_closed_loop(document, config, MPCConfig(max_corrections=args.corrections, max_replans=args.replan), replan, meshcat=meshcat)
     else:
         simulation = simulate_plan(document, config, meshcat=meshcat)
     result = simulation.to_json()
