@@ -38,16 +38,17 @@ def add_parser(sub) -> None:
         type=int,
         default=2,
         metavar="N",
-        help="closed loop: if the slider ends more than 1 cm or 5 deg from the goal, add one corrective contact "
-        "(solved from the measured pose on the plan's slider; the planner is not run), up to N times (default 2; 0: none)",
+        help="closed loop: if the slider ends more than 5 mm or 2.5 deg from the goal, add one or two corrective "
+        "contacts (solved from the measured pose on the plan's slider; the planner is not run), up to N times "
+        "(default 2; 0: none)",
     )
     p.add_argument(
         "--replan",
         type=int,
         default=0,
         metavar="N",
-        help="closed loop: if the slider ends more than 1 cm or 5 deg from the goal, plan again from the "
-        "measured pose and execute that plan, up to N times (default 0)",
+        help="closed loop: if the slider still ends more than 5 mm or 2.5 deg from the goal after the corrections, "
+        "plan again from the measured pose and execute that plan, up to N times (default 0)",
     )
 
 

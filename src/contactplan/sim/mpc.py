@@ -64,7 +64,9 @@ class MPCConfig:
         free_clearance_m: distance the pusher command keeps from the measured slider out of
             contact (less only where the plan itself comes closer).
         goal_position_m, goal_angle_rad: final error against the goal above which the
-            closed loop adds a corrective contact (:mod:`contactplan.sim.correct`) ...
+            closed loop adds a corrective contact (:mod:`contactplan.sim.correct`); half
+            the success tolerance of :mod:`contactplan.sim.record`, so that a run aims
+            inside it rather than at its edge ...
         max_corrections: ... at most this many times, and then, given a replanner, plans
             again from the measured state ...
         max_replans: ... at most this many times.
@@ -95,8 +97,8 @@ class MPCConfig:
     max_speed_mps: float = 0.2
     max_free_speed_mps: float = 0.3
     free_clearance_m: float = 0.005
-    goal_position_m: float = 0.01
-    goal_angle_rad: float = math.radians(5.0)
+    goal_position_m: float = 0.005
+    goal_angle_rad: float = math.radians(2.5)
     max_corrections: int = 2
     max_replans: int = 2
     contact_margin_m: float = 0.015
