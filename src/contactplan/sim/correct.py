@@ -1,10 +1,11 @@
-"""Corrective contacts: one more push when a plan has ended with the slider off its goal.
+"""Corrective contacts: one or two more pushes when a plan has ended with the slider off its goal.
 
 A plan's last contact can end with the slider off the goal in a way that contact cannot
 take back: its contact point is fixed, and a pusher that sticks at one point moves the
 slider inside that point's motion cone only (a sideways error, or a turn without a
 translation, is out of its reach). When the executed plan has ended and the slider rests
-more than the success tolerance from the goal, the closed loop adds contacts: for the
+farther from the goal than the controller's tolerance (``MPCConfig.goal_position_m``,
+``goal_angle_rad``), the closed loop adds contacts: for the
 faces of the slider in turn, ranked by how well pushing along their inward normal
 n_S moves the slider towards the goal (the displacement d_S = R_WSᵀ (p_WG − p_WS) in the
 slider frame, score d_S · n_S / ‖d_S‖), it solves the one-contact chain
