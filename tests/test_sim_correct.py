@@ -87,3 +87,5 @@ def test_corrective_contacts_bring_a_misplaced_slider_to_the_goal():
     assert 1 <= corrected["corrections"] <= MPCConfig().max_corrections
     assert corrected["success"]
     assert corrected["final_position_error_m"] < 0.5 * without["final_position_error_m"]
+    # before its corrections the run ended where the uncorrected one did
+    assert corrected["plan_end_position_error_m"] == pytest.approx(without["final_position_error_m"], abs=2e-3)

@@ -17,6 +17,7 @@ from collections import Counter
 import numpy as np
 
 from contactplan.errors import ContactPlanError
+from contactplan.pushing.reference import wrap_angle
 from contactplan.pushing.sequence import SequenceConfig
 from contactplan.sim.correct import corrective_plan, off_goal
 from contactplan.sim.mpc import MPCConfig
@@ -116,7 +117,7 @@ class ClosedLoopRun:
         self.pending = None
         self.t = 0.0
         self.limit_s = config.hold_s + MAX_DURATION_FACTOR * self.execution.motion.t[-1] + 10.0
-        self.stats = {"families": Counter(), "delays": 0.0, "replan_times": [], "replan_costs": [], "resolve_times": [], "resolve_failures": 0, "corrections": []}
+        self.stats = {"families": Counter(), "delays": 0.0, "replan_times": [], "replan_costs": [], "resolve_times": [], "resolve_failures": 0, "corrections": [], "plan_end": None}
 
     def _new(self, document: dict, origin_s: float) -> _Execution:
         return _Execution(document, origin_s, self.mpc, self.config.friction_pusher, self.follower_type)
@@ -131,6 +132,9 @@ class ClosedLoopRun:
         """At the end of the plan: True to stop; else a corrective contact or a new plan has
         been swapped in."""
         pose, mpc = self.recorder.pose(), self.mpc
+        if self.stats["plan_end"] is None:
+            goal = self.execution.motion.goal
+            self.stats["plan_end"] = (float(np.linalg.norm(pose[:2] - goal[:2])), abs(float(wrap_angle(pose[2] - goal[2]))))
         if not off_goal(pose, self.execution.motion.goal, mpc.goal_position_m, mpc.goal_angle_rad):
             return True
         if len(self.stats["corrections"]) < mpc.max_corrections:
@@ -211,6 +215,8 @@ class ClosedLoopRun:
             "resolves": len(s["resolve_times"]) - s["resolve_failures"],
             "resolve_failures": s["resolve_failures"],
             "resolve_times_s": s["resolve_times"],
+            "plan_end_position_error_m": None if s["plan_end"] is None else s["plan_end"][0],
+            "plan_end_angle_error_rad": None if s["plan_end"] is None else s["plan_end"][1],
             "corrections": len(s["corrections"]),
             "correction_solve_times_s": s["corrections"],
             "replans": len(s["replan_times"]),
