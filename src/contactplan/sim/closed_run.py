@@ -27,7 +27,13 @@ from contactplan.sim.scene import SimConfig
 log = logging.getLogger(__name__)
 
 MAX_DURATION_FACTOR = 3.0
-"""A run stops at the latest after this many times the first plan's duration (plus 10 s)."""
+"""A run stops at the latest this many times the first plan's duration (plus 10 s) after its
+start, or after the start of its last correction or new plan, measured by that plan."""
+
+CONTACT_STRETCH = 2.0
+"""In-contact solves stop once a contact has lasted this many times what it had left when it
+began (plus one solve period): a rest of the contact that each solve puts off again would
+otherwise hold the contact until the run's time limit."""
 
 
 class _Execution:
@@ -57,6 +63,13 @@ class _Execution:
         if not any(p.face is not None for p in cut[index + 1 :]):
             return None
         return self._next_rank(index)
+
+    def contact_left_s(self, t: float) -> float | None:
+        """Plan time left in the contact phase that ``t`` falls in (None: not in contact)."""
+        f = self.follower
+        t_plan = t - self.origin_s - f.delay_s
+        phase = f.phases[f._phase(t_plan)]
+        return None if phase.face is None or t_plan < 0 else phase.t_end_s - t_plan
 
     def in_contact(self, t: float, mpc: MPCConfig) -> tuple[int, float] | None:
         """(index of the contact, fraction of it done) when ``t`` falls in a contact phase at
@@ -115,12 +128,18 @@ class ClosedLoopRun:
         self.config, self.mpc, self.replan, self.follower_type = config, mpc, replan, follower_type
         self.execution = self._new(reference, config.hold_s)
         self.pending = None
+        self.contact_clock: tuple[float, float] | None = None  # (start of the contact in run time, its allowance), s
         self.t = 0.0
         self.limit_s = config.hold_s + MAX_DURATION_FACTOR * self.execution.motion.t[-1] + 10.0
         self.stats = {"families": Counter(), "delays": 0.0, "replan_times": [], "replan_costs": [], "resolve_times": [], "resolve_failures": 0, "corrections": [], "plan_end": None}
 
     def _new(self, document: dict, origin_s: float) -> _Execution:
         return _Execution(document, origin_s, self.mpc, self.config.friction_pusher, self.follower_type)
+
+    def _follow(self, document: dict) -> None:
+        """A new plan (a correction or a replan) from now on; the run's time limit grows by its share."""
+        self._swap(self._new(document, self.t))
+        self.limit_s = max(self.limit_s, self.t + MAX_DURATION_FACTOR * self.execution.motion.t[-1] + 10.0)
 
     def _swap(self, new: _Execution) -> None:
         self.stats["families"] += self.execution.follower.families
@@ -142,7 +161,7 @@ class ClosedLoopRun:
             document = corrective_plan(self.execution.document, pose, self.recorder.pusher_position(), self.config.reference or SequenceConfig())
             self.stats["corrections"].append(time.perf_counter() - started)
             if document is not None:
-                self._swap(self._new(document, self.t))
+                self._follow(document)
                 log.info("closed loop: corrective contact %d, %.1f s", len(self.stats["corrections"]), self.execution.motion.t[-1])
                 return False
         if self.replan is None or len(self.stats["replan_times"]) >= mpc.max_replans:
@@ -154,7 +173,7 @@ class ClosedLoopRun:
             return True
         self.stats["replan_times"].append(self.t)
         self.stats["replan_costs"].append(float(document["cost"]))
-        self._swap(self._new(document, self.t))
+        self._follow(document)
         log.info("closed loop: plan %d from the measured pose, %.1f s", len(self.stats["replan_times"]), self.execution.motion.t[-1])
         return False
 
@@ -166,7 +185,13 @@ class ClosedLoopRun:
         # Inside a contact only while the pusher is on its face: off it, the follower brings
         # it back first, and a solve would pin the contact point where the pusher is not.
         on_face = e.follower.on_face(self.recorder.pose(), self.recorder.pusher_position())
-        inside = e.in_contact(self.t, mpc) if mpc.resolve_in_contact and on_face else None
+        left = e.contact_left_s(self.t)
+        if left is None:
+            self.contact_clock = None
+        elif self.contact_clock is None:
+            self.contact_clock = (self.t, CONTACT_STRETCH * left + mpc.resolve_period_s)
+        in_time = self.contact_clock is not None and self.t - self.contact_clock[0] <= self.contact_clock[1]
+        inside = e.in_contact(self.t, mpc) if mpc.resolve_in_contact and on_face and in_time else None
         if inside is None and (done is None or done in e.resolved_after):
             return
         done, progress = inside if inside is not None else (done, None)
