@@ -170,6 +170,14 @@ class PlanFollower:
         self.command = self.command + velocity * dt
         return np.concatenate([self.command, velocity])
 
+    def on_face(self, pose: np.ndarray, pusher: np.ndarray) -> bool:
+        """Whether a contact phase's controller is running and the pusher is on its face."""
+        if self.active is None or not isinstance(self.active[1], FaceMPC):
+            return False
+        face = self.active[1].face
+        p_SP = _body(pose, pusher)
+        return not self._lost(face, p_SP, face.position_of(p_SP))
+
     def _lost(self, face: FaceModel, p_SP: np.ndarray, a: float) -> bool:
         """Whether the pusher at ``p_SP`` (slider frame) is off ``face``: farther than
         ``contact_gap_m`` from it, or beyond one of its ends."""
@@ -228,13 +236,6 @@ class PlanFollower:
         return _body(plan_pose, plan_pusher)
 
 
-def _off_goal(pose: np.ndarray, goal: np.ndarray, mpc: MPCConfig) -> bool:
-    return (
-        float(np.linalg.norm(pose[:2] - goal[:2])) > mpc.replan_position_m
-        or abs(float(wrap_angle(pose[2] - goal[2]))) > mpc.replan_angle_rad
-    )
-
-
 def simulate_closed_loop(
     document: dict,
     config: SimConfig | None = None,
@@ -253,10 +254,12 @@ def simulate_closed_loop(
     followed from that far into it; the solves' measured wall times are in the metrics
     (``resolve_times_s``), to compare with that budget.
 
-    With ``replan`` (e.g. :func:`contactplan.sim.replan.replanner`), a plan that ends
-    with the slider more than ``mpc.replan_position_m`` or ``mpc.replan_angle_rad`` from
-    the goal is followed by a new one, ``replan(pose, pusher)`` from the measured slider
-    pose and pusher position, at most ``mpc.max_replans`` times. A failed replan ends the
+    A plan that ends with the slider more than ``mpc.goal_position_m`` or ``mpc.goal_angle_rad``
+    from the goal is followed by a corrective contact (:func:`contactplan.sim.correct.corrective_plan`,
+    the fixed-sequence NLP with one contact more; the planner is not run), at most
+    ``mpc.max_corrections`` times. After those, with ``replan`` (e.g.
+    :func:`contactplan.sim.replan.replanner`), by a new plan ``replan(pose, pusher)`` from the
+    measured slider pose and pusher position, at most ``mpc.max_replans`` times. A failed replan ends the
     run (logged), it does not raise. ``meshcat``: a pydrake Meshcat to draw in and record the run.
 
     Raises:
