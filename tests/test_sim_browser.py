@@ -23,16 +23,26 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
 def _screenshot(html, png, profile) -> str:
-    """Load ``html`` in headless Chromium, save a screenshot, return its log (console messages included)."""
+    """Load ``html`` in headless Chromium, save a screenshot, return its log (console messages included).
+
+    The screenshot is taken in real time (``--timeout``), not virtual time: with a WebGL page that
+    animates continuously, ``--virtual-time-budget`` sometimes never expires and Chromium hangs
+    (about 1 run in 10 here). A launch that still hangs is retried in a fresh profile, twice.
+    """
     command = [
         CHROMIUM, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
-        "--disable-component-update", "--disable-sync", f"--user-data-dir={profile}", "--enable-unsafe-swiftshader",
-        "--enable-logging=stderr", "--v=0", "--window-size=1280,800", "--virtual-time-budget=8000",
+        "--disable-component-update", "--disable-sync", "--enable-unsafe-swiftshader",
+        "--enable-logging=stderr", "--v=0", "--window-size=1280,800", "--timeout=4000",
         f"--screenshot={png}", html.as_uri(),
     ]
-    done = subprocess.run(command, capture_output=True, text=True, timeout=180)
-    assert done.returncode == 0, done.stderr[-2000:]
-    return done.stderr
+    for attempt in range(3):
+        try:
+            done = subprocess.run([*command, f"--user-data-dir={profile}-{attempt}"], capture_output=True, text=True, timeout=60)
+        except subprocess.TimeoutExpired:
+            continue
+        assert done.returncode == 0, done.stderr[-2000:]
+        return done.stderr
+    pytest.fail("headless Chromium hung on three launches of 60 s")
 
 
 def _blue(image: np.ndarray) -> float:
