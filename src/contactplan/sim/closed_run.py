@@ -17,11 +17,11 @@ from collections import Counter
 import numpy as np
 
 from contactplan.errors import ContactPlanError
-from contactplan.pushing.reference import wrap_angle
 from contactplan.pushing.sequence import SequenceConfig
 from contactplan.sim.correct import corrective_plan, off_goal
 from contactplan.sim.mpc import MPCConfig
 from contactplan.sim.open_loop import PlanMotion
+from contactplan.sim.record import goal_errors
 from contactplan.sim.scene import SimConfig
 
 log = logging.getLogger(__name__)
@@ -152,8 +152,7 @@ class ClosedLoopRun:
         been swapped in."""
         pose, mpc = self.recorder.pose(), self.mpc
         if self.stats["plan_end"] is None:
-            goal = self.execution.motion.goal
-            self.stats["plan_end"] = (float(np.linalg.norm(pose[:2] - goal[:2])), abs(float(wrap_angle(pose[2] - goal[2]))))
+            self.stats["plan_end"] = goal_errors(pose, self.execution.motion.goal)
         if not off_goal(pose, self.execution.motion.goal, mpc.goal_position_m, mpc.goal_angle_rad):
             return True
         if len(self.stats["corrections"]) < mpc.max_corrections:

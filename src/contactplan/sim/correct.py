@@ -27,6 +27,7 @@ import numpy as np
 from contactplan.pushing.problem import rotation
 from contactplan.pushing.reference import wrap_angle
 from contactplan.pushing.sequence import SequenceConfig, SequenceStatus, resolve_sequence
+from contactplan.sim.record import goal_errors
 
 log = logging.getLogger(__name__)
 
@@ -100,8 +101,8 @@ def _skeleton(document: dict, faces: tuple[int, ...], pose: np.ndarray, pusher: 
 
 def _miss(document: dict, plan: dict) -> float:
     """How far ``plan`` ends from the goal of ``document``: position (m) + angle (rad) × 0.1 m."""
-    end, goal = np.asarray(plan["knots"][-1]["slider"], dtype=float), np.asarray(document["goal"], dtype=float)
-    return float(np.linalg.norm(end[:2] - goal[:2]) + 0.1 * abs(float(wrap_angle(end[2] - goal[2]))))
+    position_m, angle_rad = goal_errors(plan["knots"][-1]["slider"], document["goal"])
+    return position_m + 0.1 * angle_rad
 
 
 PAIRS_FROM = 3
@@ -133,5 +134,6 @@ def corrective_plan(document: dict, pose: np.ndarray, pusher: np.ndarray, config
 
 def off_goal(pose: np.ndarray, goal: np.ndarray, position_m: float, angle_rad: float) -> bool:
     """Whether ``pose`` lies more than ``position_m`` or ``angle_rad`` from ``goal``."""
-    return float(np.linalg.norm(pose[:2] - goal[:2])) > position_m or abs(float(wrap_angle(pose[2] - goal[2]))) > angle_rad
+    error_m, error_rad = goal_errors(pose, goal)
+    return error_m > position_m or error_rad > angle_rad
 

@@ -85,6 +85,13 @@ class Simulation:
         }
 
 
+def goal_errors(pose, goal) -> tuple[float, float]:
+    """Distance (m) and absolute heading difference (rad, wrapped to [0, π]) of slider pose
+    (x, y, θ) ``pose`` from ``goal``."""
+    pose, goal = np.asarray(pose, dtype=float), np.asarray(goal, dtype=float)
+    return float(np.linalg.norm(pose[:2] - goal[:2])), abs(float(wrap_angle(pose[2] - goal[2])))
+
+
 def success(metrics: dict) -> bool:
     return metrics["final_position_error_m"] <= SUCCESS_POSITION_M and metrics["final_angle_error_rad"] <= SUCCESS_ANGLE_RAD
 
@@ -208,9 +215,10 @@ def plan_metrics(slider, slider_plan, goal, tilt) -> dict:
     """Final error against ``goal`` and largest deviation from the plan of a simulated run."""
     deviation = np.linalg.norm(slider[:, :2] - slider_plan[:, :2], axis=1)
     angle_deviation = np.abs(wrap_angle(slider[:, 2] - slider_plan[:, 2]))
+    final = goal_errors(slider[-1], goal)
     return {
-        "final_position_error_m": float(np.linalg.norm(slider[-1, :2] - goal[:2])),
-        "final_angle_error_rad": float(abs(wrap_angle(slider[-1, 2] - goal[2]))),
+        "final_position_error_m": final[0],
+        "final_angle_error_rad": final[1],
         "max_position_deviation_m": float(deviation.max()),
         "max_angle_deviation_rad": float(angle_deviation.max()),
         "max_tilt_rad": float(tilt),
