@@ -59,6 +59,16 @@ def test_finger_ik_reaches_the_workspace_and_reports_where_a_path_leaves_it():
         assert axis @ [0.0, 0.0, -1.0] > math.cos(2e-3)  # the finger points down
 
 
+def test_a_feasible_posture_counts_as_reached_where_snopt_stops_at_its_iteration_limit():
+    # On this path (a public instance's dense reference) SNOPT stops at point 90 at its
+    # iteration limit on a posture that satisfies every IK constraint; the path is reachable.
+    data = json.loads((Path(__file__).parent / "data" / "iiwa_path_tee113.json").read_text())
+    ik = path_reach(np.asarray(data["points_xy"]), IiwaConfig(), data["radius_m"], CLEARANCE)
+    assert ik.reachable and ik.first_failure is None
+    assert np.all(ik.position_error_m < 1e-3) and np.all(np.isfinite(ik.q))
+    assert np.max(np.abs(np.diff(ik.q, axis=0))) <= IiwaConfig().max_joint_step_rad + 1e-9
+
+
 def _short_push() -> dict:
     pushing = push_knots(contact_y=0.02, force_angle=0.0, kappa=0.3, steps=4, t0=1.0)
     return plan_document([knot(0.0, [0.0, 0.0, 0.0], (-0.22, 0.02)), *pushing])

@@ -198,7 +198,11 @@ def finger_ik(plant, arm: Arm, config: IiwaConfig, points_xy: np.ndarray, height
         plant.SetPositions(context, arm.model, solution)
         reached = plant.CalcPointsPositions(context, arm.tip, np.zeros(3), plant.world_frame()).ravel()
         errors[k] = float(np.linalg.norm(reached - target))
-        if not result.is_success() or errors[k] > tolerance_m:
+        # A posture that satisfies every constraint is reached, whether or not SNOPT also
+        # proved the cost (closeness to the nominal and previous postures) optimal: near a
+        # vertical finger it can stop at its iteration limit on a feasible point.
+        feasible = result.is_success() or not result.GetInfeasibleConstraints(prog, 1e-6)
+        if not feasible or errors[k] > tolerance_m:
             return IkPath(False, qs, k, errors)
         qs[k] = solution
         previous = solution
