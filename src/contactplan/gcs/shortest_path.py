@@ -36,17 +36,26 @@ log = logging.getLogger(__name__)
 
 
 class BoundKind(StrEnum):
-    """What a relaxation's ``lower_bound`` is.
+    """How a lower bound was obtained.
 
     * ``DUAL`` -- the dual bound (★) of the projected dual iterate over the box of the
-      vertex programs: a lower bound on every path's cost at any solver accuracy;
+      vertex programs (:mod:`~contactplan.gcs.certificate`): a lower bound on every path's
+      cost at any solver accuracy;
+    * ``PATH`` -- the least convex-restriction cost over every path of the graph (restriction
+      objectives as the solver reports them);
     * ``PRIMAL`` -- the solver's primal objective (solvers other than Clarabel, and graphs
-      on which the ``clarabel`` wheel fails numerically, through Drake): a bound only if the
-      solve was exact.
+      on which the ``clarabel`` wheel fails numerically, through Drake): a bound only to the
+      solver's tolerance.
     """
 
     DUAL = "dual"
+    PATH = "path"
     PRIMAL = "primal"
+
+    @property
+    def rigorous(self) -> bool:
+        """Valid whatever the solver's tolerance."""
+        return self is BoundKind.DUAL
 
 
 INFEASIBLE_FLOOR = 1e6

@@ -7,36 +7,15 @@ of the solves behind it (:func:`status_label`, :func:`is_exact`).
 
 from __future__ import annotations
 
-from enum import Enum
+from contactplan.gcs.shortest_path import BoundKind
 
-
-class BoundKind(Enum):
-    """How a lower bound was obtained.
-
-    ``DUAL``: the objective of the relaxation's dual iterate, corrected for its residuals over
-    the bounded variables (:mod:`contactplan.gcs.certificate`): valid at any solver tolerance.
-    ``PATH``: the least convex-restriction cost over every path of the graph. ``PRIMAL``: a
-    primal objective as the solver reports it (a solver other than Clarabel, or the
-    restrictions of a path bound), valid only to the solver's tolerance.
-    """
-
-    DUAL = "dual"
-    PATH = "path"
-    PRIMAL = "primal"
-
-    @property
-    def rigorous(self) -> bool:
-        """Valid whatever the solver's tolerance."""
-        return self is BoundKind.DUAL
+__all__ = ["BoundKind", "bound_kind_of", "is_exact", "status_label", "weakest"]
 
 
 def bound_kind_of(solution) -> BoundKind:
-    """The kind of the bound of a relaxed solution (:class:`contactplan.gcs.BoundKind`); of
-    anything that states none (a path bound: primal restriction objectives), ``PRIMAL``."""
-    from contactplan.gcs.shortest_path import BoundKind as RelaxationBound
-
-    kind = getattr(solution, "bound_kind", None)
-    return BoundKind.DUAL if kind is RelaxationBound.DUAL else BoundKind.PRIMAL
+    """The kind of the bound of a relaxed solution; of anything that states none (a path
+    bound: primal restriction objectives), ``PRIMAL``."""
+    return getattr(solution, "bound_kind", None) or BoundKind.PRIMAL
 
 
 def weakest(kinds) -> BoundKind:
