@@ -181,17 +181,15 @@ class DatasetSpec:
             leaving them out of the dataset.
         success_position_m, success_angle_rad: the success tolerance on the final pose.
         replans: times the closed loop may plan again from the measured pose when a
-            plan ends off the goal (``contactplan simulate --replan``). Default 2: on
-            public-protocol box draws it raised the success rate from 18 % (4 of 22) to
-            4 of 4 and cut the CPU time per successful episode from 90 s to 19 s
-            (benchmarks/RESULTS.md, demonstration datasets).
+            plan ends off the goal (``contactplan simulate --replan``). Default 2: it
+            raises the success rate and lowers the CPU time per successful episode
+            (benchmarks/results/history.md, demonstration datasets).
         sim_time_step_s: period of the simulation's discrete MultibodyPlant and of the
             arm's differential IK (``SimConfig.time_step_s``, ``IiwaConfig.ik_time_step_s``;
-            the simulation's own defaults are 1 ms). Default 4 ms: on public-protocol box
-            draws the same closed-loop success as at 1 ms for 0.6 (finger) and 0.3 (iiwa)
-            times the CPU time per episode; open loop, the same plans end up to 37 mm /
-            10° away from their 1 ms runs (2 ms: 11 mm / 4°), so a dataset made at 4 ms
-            follows slightly different contact dynamics (benchmarks/RESULTS.md).
+            the simulation's own defaults are 1 ms). Default 4 ms: the same closed-loop
+            success as at 1 ms for a fraction of the CPU time; a dataset made at 4 ms
+            follows slightly different contact dynamics than one at 1 ms (open loop, the
+            same plans end apart; benchmarks/RESULTS.md, demonstration datasets).
         planner_threads: threads one episode's planner uses (relaxation, rounding).
         planner: a preset of :data:`PLANNERS` (default ``"fast"``: a dataset needs plans,
             not tight certificates).

@@ -12,9 +12,9 @@ V ∝ ∇H(w), H the limit surface's gauge (H = 1 on the surface).
   wrench w_i = ∫ (v + ω × r)/‖v + ω × r‖ dA / A (by quadrature on a grid) is computed, and
   the coefficients solve, in least squares, H(w_i) = 1 and (I − V̂_i V̂_iᵀ) ∇H(w_i) = 0 (the
   gradient along the twist).
-  On the shipped sliders, over the wrenches a pusher on a face can apply, its twist
-  directions are 3–6 times closer to the exact ones than the ellipsoid's (box: 0.7° against
-  4.7° in mean; T: 1.9° against 5.5°; benchmarks/RESULTS.md, simulation study).
+  Over the wrenches a pusher on a face can apply, its twist directions lie closer to the
+  exact ones than the ellipsoid's on every shipped slider (measured in
+  benchmarks/results/history.md, simulation).
 """
 
 from __future__ import annotations

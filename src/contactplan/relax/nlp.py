@@ -4,8 +4,8 @@ Every planner rounds a relaxation by a local NLP warm-started from it. This modu
 place that knows which NLP solvers run here, how their options are spelled, how their outcomes
 map onto one status vocabulary (:class:`NlpStatus`), and how several programs are solved at
 once: Drake's ``SolveInParallel`` for SNOPT; IPOPT one program at a time, since its linear
-solver (MUMPS) is not thread-safe (solved at the same time, its results change; see
-``benchmarks/RESULTS.md``).
+solver (MUMPS) is not thread-safe (solved at the same time, its results change;
+``benchmarks/results/history.md``).
 """
 
 from __future__ import annotations

@@ -55,10 +55,10 @@ class SimConfig:
         finger_modulus_pa: hydroelastic modulus of a compliant finger (the pushing paper's
             code: 1e5); 0 (default): the finger meets the slider by point contact.
         relaxation_time_s: SAP's dissipation time scale of every contact. With Drake's default
-            the finger–slider and slider–table contacts chattered: the finger's force jumped
-            between 0 and 4 times its mean every few milliseconds (30 % of the time at 0) and the
-            finger slid along faces with forces inside the friction cone; at 1 ms it stays
-            within ±10 % of its mean (benchmarks/RESULTS.md).
+            the finger–slider and slider–table contacts chatter (the finger's force jumps
+            between zero and several times its mean, and the finger slides along faces with
+            forces inside the friction cone); at 1 ms the force is steady
+            (benchmarks/results/archive.md, simulation).
         point_contact_stiffness_n_per_m: stiffness of the point contacts (finger, and the point
             supports of non-rectangular sliders).
         pusher_mass_kg: mass of the finger robot's pusher (and, again, of its x carriage).
