@@ -7,6 +7,7 @@ from contactplan.errors import GeometryError, InputError
 from contactplan.pushing.geometry import (
     STANDARD_SLIDERS,
     Slider,
+    face_normals,
     load_slider_file,
     polygon_centroid,
     standard_slider,
@@ -36,6 +37,18 @@ def test_tee_outline_has_eight_faces_and_two_parts():
     tee = standard_slider("tee")
     assert tee.num_faces == 8 and len(tee.parts) == 2
     assert tee.area == pytest.approx(0.2 * 0.05 + 0.05 * 0.15)
+
+
+@pytest.mark.parametrize("name", STANDARD_SLIDERS)
+def test_face_normals_are_outward_unit_and_perpendicular_to_their_faces(name):
+    slider = standard_slider(name)
+    normals = face_normals(slider.outline)
+    edges = np.roll(slider.outline, -1, axis=0) - slider.outline
+    middles = slider.outline + 0.5 * edges
+    assert np.allclose(np.linalg.norm(normals, axis=1), 1.0) and np.allclose(np.sum(normals * edges, axis=1), 0.0)
+    outside = middles + 1e-4 * normals
+    assert all(slider.distance(p) > 0 for p in outside)
+    assert np.allclose(normals, [slider.face_normal(i) for i in range(slider.num_faces)])
 
 
 def test_clockwise_vertices_are_reordered():

@@ -386,6 +386,16 @@ def test_an_inexact_relaxation_is_reported_and_flagged_where_it_leaves_the_bound
     assert check_plan(primal.document) == []
 
 
+def test_the_kind_of_a_least_bound_is_the_least_trustworthy_of_its_parts():
+    from contactplan.pushing.certificate_terms import BoundKind, weakest
+
+    dual, path, primal = BoundKind.DUAL, BoundKind.PATH, BoundKind.PRIMAL
+    assert weakest([]) is dual and weakest([dual, dual]) is dual
+    assert weakest([path]) is path and weakest([dual, path]) is path
+    assert weakest([path, primal, dual]) is primal and weakest(iter([primal])) is primal
+    assert [k.rigorous for k in (dual, path, primal)] == [True, False, False]
+
+
 def test_the_stages_run_one_by_one():
     from contactplan.pushing.bounds import relax
     from contactplan.pushing.build import build

@@ -19,9 +19,11 @@ def bound_kind_of(solution) -> BoundKind:
 
 
 def weakest(kinds) -> BoundKind:
-    """The kind of a least bound over parts of these kinds (the least trustworthy one)."""
+    """The kind of a least bound over parts of these kinds: the least trustworthy one, in
+    the order primal (to the solver's tolerance) < path (restriction objectives as
+    reported) < dual (valid at any tolerance); dual for no parts."""
     kinds = set(kinds)
-    return next((k for k in (BoundKind.PRIMAL, BoundKind.DUAL) if k in kinds), BoundKind.DUAL)
+    return next((k for k in (BoundKind.PRIMAL, BoundKind.PATH, BoundKind.DUAL) if k in kinds), BoundKind.DUAL)
 
 
 _EXACT = {"success", "solved", "solutionfound", "optimal"}

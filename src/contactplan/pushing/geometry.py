@@ -35,6 +35,15 @@ def rotation(theta: float) -> np.ndarray:
     return rotation_matrix(np.cos(theta), np.sin(theta))
 
 
+def face_normals(vertices: np.ndarray) -> np.ndarray:
+    """(N, 2) outward unit normals of the faces v_i → v_{i+1} of a counter-clockwise polygon
+    (each edge direction rotated by −90°)."""
+    v = np.asarray(vertices, dtype=float)
+    edges = np.roll(v, -1, axis=0) - v
+    normals = np.column_stack([edges[:, 1], -edges[:, 0]])
+    return normals / np.linalg.norm(normals, axis=1, keepdims=True)
+
+
 def signed_area(vertices: np.ndarray) -> float:
     """Shoelace area: positive for counter-clockwise vertices."""
     v = np.asarray(vertices, dtype=float)
@@ -175,9 +184,7 @@ class Slider:
 
     def face_normal(self, i: int) -> np.ndarray:
         """Outward unit normal n_i of face i in S."""
-        a, b = self.face(i)
-        d = (b - a) / np.linalg.norm(b - a)
-        return np.array([d[1], -d[0]])
+        return face_normals(np.stack(self.face(i)))[0]
 
     @cached_property
     def area(self) -> float:

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from contactplan.pushing.geometry import Slider
+from contactplan.pushing.geometry import Slider, face_normals
 
 
 @dataclass(frozen=True)
@@ -67,8 +67,7 @@ def _half_plane(a: np.ndarray, c: float, big: float):
 def _face_half_plane(vertices: np.ndarray, i: int, offset: float) -> tuple[np.ndarray, float]:
     """(A_row, b) of n_iᵀ p ≥ n_iᵀ v_i + offset written as −n_iᵀ p ≤ −(n_iᵀ v_i + offset)."""
     a, b = vertices[i], vertices[(i + 1) % len(vertices)]
-    d = (b - a) / np.linalg.norm(b - a)
-    n = np.array([d[1], -d[0]])
+    n = face_normals(np.stack([a, b]))[0]
     return -n, -(float(n @ a) + offset)
 
 

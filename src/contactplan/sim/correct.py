@@ -24,6 +24,7 @@ import logging
 
 import numpy as np
 
+from contactplan.pushing.geometry import face_normals
 from contactplan.pushing.problem import rotation
 from contactplan.pushing.reference import wrap_angle
 from contactplan.pushing.sequence import SequenceConfig, SequenceStatus, resolve_sequence
@@ -35,10 +36,8 @@ _HEADER = ("format", "slider", "mass", "pusher_radius", "friction", "limit_surfa
 
 
 def inward_normals(vertices: np.ndarray) -> np.ndarray:
-    """(N, 2) inward unit normals of the faces v_i → v_{i+1} of a counter-clockwise polygon."""
-    edges = np.roll(vertices, -1, axis=0) - vertices
-    normals = np.column_stack([-edges[:, 1], edges[:, 0]])
-    return normals / np.linalg.norm(normals, axis=1, keepdims=True)
+    """(N, 2) inward unit normals −n_i of the faces of a counter-clockwise polygon."""
+    return -face_normals(vertices)
 
 
 def ranked_faces(document: dict, pose: np.ndarray) -> list[int]:
