@@ -5,6 +5,7 @@ import dataclasses
 import json
 import math
 
+import numpy as np
 import pytest
 
 from contactplan.errors import InputError
@@ -34,6 +35,20 @@ def test_reachable_heading_arcs_of_the_flip():
     assert arcs[0].lower == arcs[0].upper == 0.0
     assert arcs[-1].lower == pytest.approx(-0.5 * math.pi) and arcs[-1].upper == pytest.approx(-0.5 * math.pi)
     assert arcs[3].lower == pytest.approx(-3 * step) and arcs[7].upper == pytest.approx(-0.5 * math.pi + 2 * step)
+
+
+def test_reachable_heading_arcs_hold_a_turn_the_long_way_round():
+    from contactplan.implicit.bounds import reachable_arcs
+
+    # 11 steps of 0.6 rad reach a half-turn either way: both turns stay on every knot's arc.
+    arcs = reachable_arcs(0.0, 0.6, 12, math.pi)
+    for sign in (1, -1):
+        headings = np.clip(sign * 0.3 * np.arange(12), -math.pi, math.pi)
+        assert all(np.cos(h - a.middle) >= np.cos(a.half_width) - 1e-12 for h, a in zip(headings, arcs))
+    assert (arcs[5].lower, arcs[5].upper) == pytest.approx((-3.0, 3.0))
+    # Where only one way round is short enough, the arcs keep to it.
+    short = reachable_arcs(0.0, 0.3, 8, 1.5)
+    assert (short[3].lower, short[3].upper) == pytest.approx((0.3, 0.9))
 
 
 def test_heading_range_is_validated_and_checked():

@@ -189,17 +189,48 @@ def test_heading_sectors_copy_the_joint_faces_and_bound_at_least_as_high():
     plain_paths = Counter(all_paths(plain.graph, SOURCE, TARGET))
     mapped = Counter(plain_path(p) for p in all_paths(sectored.graph, SOURCE, TARGET))
     assert set(mapped) == set(plain_paths) and set(mapped.values()) == {4}
-    # The arcs split the headings one push can reach from the start (first contact) or the goal (last).
-    reach = 2 * problem.config.model.max_step_rotation_rad
+    # The joint arcs split the headings one push can reach from the start (first contact) or the
+    # goal (last contact, two contacts after the start: every heading); the inner knot's arc is
+    # what one step reaches from both the joint's arc and the fixed end.
+    step = problem.config.model.max_step_rotation_rad
     for name, heading, knot in (("face_0_t0", START[2], 2), ("face_2_t0-1-2_last", 0.0, 0)):
-        arcs = sorted(sectored.modes[f"{name}~h{j}"].heading_arc for j in range(2))
-        assert [a[0] for a in arcs] == [knot, knot] and all(a[2] == pytest.approx(reach / 2) for a in arcs)
-        assert [a[1] for a in arcs] == pytest.approx([heading - reach / 2, heading + reach / 2])
-        assert plain.modes[name].heading_arc is None and arcs[0][1] + arcs[0][2] == pytest.approx(arcs[1][1] - arcs[1][2], abs=1e-12)
+        copies = sorted((sectored.modes[f"{name}~h{j}"].heading_arcs for j in range(2)), key=lambda arcs: arcs[0][1])
+        joints = [arcs[0] for arcs in copies]
+        assert [a[0] for a in joints] == [knot, knot] and all(a[2] == pytest.approx(step) for a in joints)
+        assert [a[1] for a in joints] == pytest.approx([heading - step, heading + step])
+        assert plain.modes[name].heading_arcs == () and joints[0][1] + joints[0][2] == pytest.approx(joints[1][1] - joints[1][2], abs=1e-12)
+        for arcs in copies:  # both joint arcs end at the fixed end's heading: one step round it
+            assert [a[0] for a in arcs] == [knot, 1] and arcs[1][1:] == pytest.approx((heading, step))
     low, high = solve_relaxations([plain.graph, sectored.graph], SOURCE, TARGET, SolverChoice(), preprocessing=False)
     # Tighter than the plain relaxation (and than some plain restrictions), below every sectored one.
     best = min(restrict(sectored.graph, p, SolverChoice()).cost for p in all_paths(sectored.graph, SOURCE, TARGET))
     assert low.lower_bound * (1 + 1e-4) <= high.lower_bound <= best * (1 + 1e-5)
+
+
+def test_joint_arcs_cover_the_headings_reachable_from_both_ends_and_nothing_else():
+    from contactplan.pushing.graph import TreeBuilder
+
+    # Two contacts, a half-turn and more: the joint lies within one push (2 steps) of the start
+    # and of the goal, two pieces of the circle (one each way round).
+    problem = PushingProblem(standard_slider("box"), [-0.15, 0.05, 2.9], [0, 0, 0], config=_config(max_contacts=2))
+    step = problem.config.model.max_step_rotation_rad
+    builder = TreeBuilder(problem, BuildOptions(), False)
+    grid = np.linspace(-np.pi, np.pi, 3601)
+    on_arc = lambda arc: np.cos(grid - arc[1]) >= np.cos(arc[2]) - 1e-12  # noqa: E731
+    reachable = (np.cos(grid - 2.9) >= np.cos(2 * step) - 1e-12) & (np.cos(grid) >= np.cos(2 * step) - 1e-12)
+    for sectors in (2, 3, 5):
+        copies = builder.joint_arcs(1, 1, 2, sectors)
+        assert len(copies) == max(sectors, 2)
+        covered = np.zeros_like(grid, dtype=bool)
+        for arcs in copies:
+            joint, inner = arcs
+            assert joint[0] == 2 and inner[0] == 1 and inner[2] < step  # the inner knot is bound tighter than one step
+            covered |= on_arc(joint)
+            assert not np.any(on_arc(joint) & ~reachable)
+        assert np.all(covered[reachable])
+    assert builder.joint_arcs(1, 1, 2, 1) == [()]
+    far = PushingProblem(standard_slider("box"), [-0.15, 0.05, 2.9], [0, 0, 0], config=PushingConfig(model=ModelOptions(max_contacts=2, max_step_rotation_rad=0.5)))
+    assert TreeBuilder(far, BuildOptions(), False).joint_arcs(1, 1, 2, 2) == []  # 2.9 rad in 4 steps of 0.5: no plan
 
 
 def test_a_heading_arc_needs_a_free_knot():
@@ -211,12 +242,12 @@ def test_a_heading_arc_needs_a_free_knot():
     from contactplan.pushing.graph import face_modes
 
     problem = PushingProblem(standard_slider("box"), START, [0, 0, 0])
-    fixed = replace(face_modes(problem)[0], first_pose=(0.0, 0.0, 1.0, 0.0), heading_arc=(0, 0.0, 0.5))
+    fixed = replace(face_modes(problem)[0], first_pose=(0.0, 0.0, 1.0, 0.0), heading_arcs=((0, 0.0, 0.5),))
     with pytest.raises(InputError, match="needs a free pose at knot 0"):
         fixed.add_to(MathematicalProgram())
     prog = MathematicalProgram()
-    replace(fixed, heading_arc=(2, 0.7, 0.5)).add_to(prog)  # the last knot is free: one more linear row
-    assert len(prog.linear_constraints()) == len(_rows(replace(fixed, heading_arc=None))) + 1
+    replace(fixed, heading_arcs=((2, 0.7, 0.5),)).add_to(prog)  # the last knot is free: one more linear row
+    assert len(prog.linear_constraints()) == len(_rows(replace(fixed, heading_arcs=()))) + 1
     arc = next(b for b in prog.linear_constraints() if {v.get_name() for v in b.variables()} == {"face_0_cs2(0)", "face_0_cs2(1)"})
     A, scale = arc.evaluator().GetDenseA(), np.cos(0.7) / arc.evaluator().GetDenseA()[0, 0]
     bound = scale * (arc.evaluator().lower_bound() if scale > 0 else arc.evaluator().upper_bound())  # cos θ_mid c + sin θ_mid s ≥ cos h

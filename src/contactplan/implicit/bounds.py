@@ -7,8 +7,11 @@ only the relaxation.
 **Heading arcs.** A box turns by at most Δθ_max per step from its start heading θ_0, and
 must reach its target heading θ_T (if one is given) in the remaining steps, so at knot k
 
-    θ_k ∈ [θ_0 − kΔθ_max, θ_0 + kΔθ_max] ∩ [θ_T − (N−1−k)Δθ_max, θ_T + (N−1−k)Δθ_max]
-          ∩ heading_range (if the box declares one).
+    θ_k ∈ [θ_0 − kΔθ_max, θ_0 + kΔθ_max] ∩ ⋃_m [θ_T + 2πm − (N−1−k)Δθ_max, θ_T + 2πm + (N−1−k)Δθ_max]
+          ∩ heading_range (if the box declares one),
+
+taken as the hull of the pieces (a turn the long way round is a turn too;
+:mod:`contactplan.relax.arcs`).
 
 On SO(2) an arc [lo, hi] of half-width w < π is the set of unit vectors (c, s) in the
 half-plane c cos m + s sin m ≥ cos w (m the arc's middle), and inside the box spanned by
@@ -22,6 +25,7 @@ from dataclasses import dataclass
 
 from contactplan.implicit.link import LinkFinger
 from contactplan.implicit.system import Box, Task
+from contactplan.relax.arcs import split_arcs, two_end_arcs
 
 
 @dataclass(frozen=True)
@@ -69,9 +73,9 @@ def reachable_arcs(start: float, step: float, horizon: int, target: float | None
     arcs = []
     for k in range(horizon):
         lower, upper = start - k * step, start + k * step
-        if target is not None:
-            goal = target + 2 * math.pi * round((start - target) / (2 * math.pi))
-            lower, upper = max(lower, goal - (last - k) * step), min(upper, goal + (last - k) * step)
+        if target is not None:  # every copy θ_T + 2πm of the target counts: its hull
+            pieces = two_end_arcs(start, k, target, last - k, step)
+            lower, upper = split_arcs(pieces, 1)[0] if pieces else (math.inf, -math.inf)
         if limits is not None:
             lower, upper = max(lower, limits[0]), min(upper, limits[1])
         if lower > upper:

@@ -38,10 +38,15 @@ from contactplan.pushing.config import BuildOptions
 from contactplan.pushing.modes import FaceContactMode, NonCollisionMode, pose_moments
 from contactplan.pushing.problem import PushingProblem
 from contactplan.pushing.regions import Region, region_adjacency
+from contactplan.relax.arcs import arc_intersection, split_arcs, two_end_arcs
 from contactplan.relax.localizing import localize_bounded
 from contactplan.relax.relaxation import relax
 
 SOURCE, TARGET = "source", "target"
+
+MIN_ARC_HALF_WIDTH = 1e-3
+"""Half-width (rad) an arc of :meth:`TreeBuilder.joint_arcs` is widened to where the reachable
+headings shrink to a point (a wider arc holds every plan too)."""
 
 
 @dataclass
@@ -202,17 +207,17 @@ class TreeBuilder:
                 value = np.concatenate([value, pose_moments(value[:4], None).astype(float)])
             self.mg.graph.add_point(name, value)
 
-    def add_face(self, base: FaceContactMode, name: str, first: bool, last: bool, arc: tuple[int, float, float] | None = None) -> FaceContactMode:
+    def add_face(self, base: FaceContactMode, name: str, first: bool, last: bool, arcs: tuple[tuple[int, float, float], ...] = ()) -> FaceContactMode:
         """A vertex ``name`` for the contact mode ``base``; ``first``/``last`` fix the slider
-        pose at the first/last knot to the start/goal, ``arc`` bounds the heading at one knot
-        (:attr:`FaceContactMode.heading_arc`). Its QCQP is relaxed once per such variant."""
+        pose at the first/last knot to the start/goal, ``arcs`` bound the heading at some knots
+        (:attr:`FaceContactMode.heading_arcs`). Its QCQP is relaxed once per such variant."""
         from pydrake.solvers import MathematicalProgram
 
-        key = (base.face, first, last, arc)
+        key = (base.face, first, last, arcs)
         if key not in self._relaxed:
             first_pose = tuple(self.ports["start"][:4]) if first else None
             last_pose = tuple(self.ports["goal"][:4]) if last else None
-            mode = replace(base, first_pose=first_pose, last_pose=last_pose, heading_arc=arc)
+            mode = replace(base, first_pose=first_pose, last_pose=last_pose, heading_arcs=arcs)
             prog = MathematicalProgram()
             variables = mode.add_to(prog, redundant=True)
             relaxation = relax(prog, mode.groups(variables), self.options.relaxation)
@@ -251,18 +256,40 @@ class TreeBuilder:
         self.mg.modes[name] = replace(mode, name=name)
         return name
 
-    def heading_arcs(self, port: str, knot: int, sectors: int) -> list[tuple[int, float, float] | None]:
-        """``sectors`` arcs of equal width covering every heading the slider can have
-        at ``knot`` of a push that starts (``port`` "start") or ends ("goal") at that
-        port's pose: within (knots_face − 1) · max_step_rotation_rad of its heading, as
-        (knot, θ_mid, half-width); [None] for one sector."""
+    def joint_arcs(self, before: int, after: int, joint: int, sectors: int) -> list[tuple[tuple[int, float, float], ...]]:
+        """Heading arcs of the copies of a face vertex whose knot ``joint`` is a joint with
+        ``before`` contacts behind it and at most ``after`` ahead (the goal's end included),
+        and whose other end knot is the start (``joint`` last) or the goal (``joint`` 0).
+
+        Every heading the slider can have at the joint turns at most
+        (knots_per_contact − 1) · max_step_rotation_rad per contact from the start and still
+        reaches the goal (:func:`~contactplan.relax.arcs.two_end_arcs`; the slider does not
+        turn between contacts). ``sectors`` = 1: one copy without arcs; more: one copy per arc
+        of that many (at least one per disjoint piece) covering the reachable headings, or the
+        circle round the start's heading where every heading is reachable; none where no
+        heading is reachable (no plan passes there). A copy's arcs, as (knot, θ_mid,
+        half-width), bound the joint and each inner knot by the headings within reach of both
+        the joint's arc and the fixed end.
+        """
         if sectors <= 1:
-            return [None]
-        c, s = self.ports[port][2:4]
-        centre = float(np.arctan2(s, c))
-        reach = min(np.pi, (self.model.knots_per_contact - 1) * self.model.max_step_rotation_rad)
-        half = reach / sectors
-        return [(knot, centre - reach + (2 * j + 1) * half, half) for j in range(sectors)]
+            return [()]
+        steps, step = self.model.knots_per_contact - 1, self.model.max_step_rotation_rad
+        start, goal = (float(np.arctan2(self.ports[port][3], self.ports[port][2])) for port in ("start", "goal"))
+        pieces = two_end_arcs(start, before * steps, goal, after * steps, step)
+        if pieces and max(hi for _, hi in pieces) - min(lo for lo, _ in pieces) >= 2 * np.pi:
+            pieces = [(start - np.pi, start + np.pi)]
+        arcs = split_arcs(pieces, sectors)
+        end, end_knot = (start, 0) if joint == steps else (goal, steps)
+        copies = []
+        for lo, hi in arcs:
+            bounds = [(joint, lo, hi)]
+            for k in range(1, steps):
+                near, far = abs(k - joint) * step, abs(k - end_knot) * step
+                inner = arc_intersection((lo - near, hi + near), (end - far, end + far))
+                if inner:
+                    bounds.append((k, *split_arcs(inner, 1)[0]))
+            copies.append(tuple((k, 0.5 * (a + b), max(0.5 * (b - a), MIN_ARC_HALF_WIDTH)) for k, a, b in bounds if b - a < 2 * np.pi))
+        return copies
 
     def routes(self, start: int, slack: int) -> list[tuple[int, ...]]:
         """Simple region paths from ``start`` at most ``slack`` regions longer than the shortest.
@@ -359,10 +386,11 @@ class TreeBuilder:
         first, n = len(history) == 1, len(history)
         finals, goings = [], []
         if n >= len(prefix):
-            arcs = self.heading_arcs("goal", 0, sectors) if n > 1 else [None]
+            arcs = self.joint_arcs(n - 1, 1, 0, sectors) if n > 1 else [()]
             finals = [self.add_face(base, sector_name(f"face_{base.face}_t{tag}_last", j, arcs), first, True, arc) for j, arc in enumerate(arcs)]
         if n < count and not (exact and n == len(prefix)):
-            arcs = self.heading_arcs("start", self.model.knots_per_contact - 1, sectors) if n == 1 else [None]
+            ahead = (len(prefix) if exact else count) - 1
+            arcs = self.joint_arcs(1, ahead, self.model.knots_per_contact - 1, sectors) if n == 1 else [()]
             goings = [self.add_face(base, sector_name(f"face_{base.face}_t{tag}", j, arcs), first, False, arc) for j, arc in enumerate(arcs)]
         for route, name in entries.items():
             if route[-1] == rf[base.face]:
@@ -423,7 +451,7 @@ class BranchBuilder:
         """The branch of the paths whose contacts start with ``prefix`` (are exactly it; the
         whole tree for the empty prefix); with ``sectors`` > 1 the first contact's going
         vertex and every final vertex after another contact are copied once per arc of the
-        heading at their joint (:meth:`TreeBuilder.heading_arcs`)."""
+        heading at their joint (:meth:`TreeBuilder.joint_arcs`)."""
         builder = self._builder
         if not self._fresh:
             builder.new_graph()

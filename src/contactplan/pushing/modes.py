@@ -159,8 +159,8 @@ class FaceContactMode:
         integration: ``"euler"``: p_{k+1} − p_k = R_k λ_k (forward Euler); ``"trapezoidal"``:
             p_{k+1} − p_k = ½ (R_k + R_{k+1}) λ_k, the direction of the chord of a push
             with a force fixed in the slider frame (Euler's is off by half the turn).
-        heading_arc: (k, θ_mid, half-width) when the slider's heading at knot k lies on
-            the arc |θ_k − θ_mid| ≤ half-width: on SO(2) that is the chord's half-plane
+        heading_arcs: (k, θ_mid, half-width) for each knot k whose heading is known to lie
+            on the arc |θ_k − θ_mid| ≤ half-width: on SO(2) that is the chord's half-plane
             c_k cos θ_mid + s_k sin θ_mid ≥ cos(half-width), a linear row the relaxation
             multiplies with the others (one copy of the mode per arc of a disjunction).
     """
@@ -182,7 +182,7 @@ class FaceContactMode:
     first_pose: tuple[float, float, float, float] | None = None
     last_pose: tuple[float, float, float, float] | None = None
     integration: str = "euler"
-    heading_arc: tuple[int, float, float] | None = None
+    heading_arcs: tuple[tuple[int, float, float], ...] = ()
 
     @property
     def tangent(self) -> np.ndarray:
@@ -235,8 +235,7 @@ class FaceContactMode:
             else:
                 p[k] = pose[:2]
                 c[k], s[k] = pose[2], pose[3]
-        if self.heading_arc is not None:
-            k, middle, half = self.heading_arc
+        for k, middle, half in self.heading_arcs:
             if self._knot_pose(k) is not None:
                 raise InputError(f"mode {self.name}: a heading arc needs a free pose at knot {k}, not a fixed one")
             prog.AddLinearConstraint(math.cos(middle) * c[k] + math.sin(middle) * s[k] >= math.cos(half))
