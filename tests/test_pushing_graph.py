@@ -199,15 +199,15 @@ def test_heading_sectors_copy_the_joint_faces_and_bound_at_least_as_high():
         assert [a[0] for a in joints] == [knot, knot] and all(a[2] == pytest.approx(step) for a in joints)
         assert [a[1] for a in joints] == pytest.approx([heading - step, heading + step])
         assert plain.modes[name].heading_arcs == () and joints[0][1] + joints[0][2] == pytest.approx(joints[1][1] - joints[1][2], abs=1e-12)
-        for arcs in copies:  # both joint arcs end at the fixed end's heading: one step round it
-            assert [a[0] for a in arcs] == [knot, 1] and arcs[1][1:] == pytest.approx((heading, step))
+        for arcs in copies:  # both joint arcs end at the fixed end's heading: the inner knot is bound by its step limits
+            assert [a[0] for a in arcs] == [knot]
     low, high = solve_relaxations([plain.graph, sectored.graph], SOURCE, TARGET, SolverChoice(), preprocessing=False)
     # Tighter than the plain relaxation (and than some plain restrictions), below every sectored one.
     best = min(restrict(sectored.graph, p, SolverChoice()).cost for p in all_paths(sectored.graph, SOURCE, TARGET))
     assert low.lower_bound * (1 + 1e-4) <= high.lower_bound <= best * (1 + 1e-5)
 
 
-def test_joint_arcs_cover_the_headings_reachable_from_both_ends_and_nothing_else():
+def test_joint_arcs_cut_the_sectors_to_the_headings_reachable_from_both_ends():
     from contactplan.pushing.graph import TreeBuilder
 
     # Two contacts, a half-turn and more: the joint lies within one push (2 steps) of the start
@@ -216,18 +216,20 @@ def test_joint_arcs_cover_the_headings_reachable_from_both_ends_and_nothing_else
     step = problem.config.model.max_step_rotation_rad
     builder = TreeBuilder(problem, BuildOptions(), False)
     grid = np.linspace(-np.pi, np.pi, 3601)
-    on_arc = lambda arc: np.cos(grid - arc[1]) >= np.cos(arc[2]) - 1e-12  # noqa: E731
-    reachable = (np.cos(grid - 2.9) >= np.cos(2 * step) - 1e-12) & (np.cos(grid) >= np.cos(2 * step) - 1e-12)
+    on_arc = lambda middle, half: np.cos(grid - middle) >= np.cos(half) - 1e-12  # noqa: E731
+    reachable = on_arc(2.9, 2 * step) & on_arc(0.0, 2 * step)
     for sectors in (2, 3, 5):
         copies = builder.joint_arcs(1, 1, 2, sectors)
-        assert len(copies) == max(sectors, 2)
+        uncut = [on_arc(2.9 - 2 * step + (2 * j + 1) * 2 * step / sectors, 2 * step / sectors) for j in range(sectors)]
+        assert 2 <= len(copies) <= sectors
         covered = np.zeros_like(grid, dtype=bool)
         for arcs in copies:
-            joint, inner = arcs
-            assert joint[0] == 2 and inner[0] == 1 and inner[2] < step  # the inner knot is bound tighter than one step
-            covered |= on_arc(joint)
-            assert not np.any(on_arc(joint) & ~reachable)
-        assert np.all(covered[reachable])
+            (knot, middle, half), inner = arcs
+            joint = on_arc(middle, half)
+            assert knot == 2 and any(not np.any(joint & ~u) for u in uncut) and np.any(joint & reachable)
+            assert inner[0] == 1 and inner[2] < step  # the inner knot is bound tighter than one step from the start
+            covered |= joint
+        assert np.all(covered[reachable]) and covered.mean() < 0.6 * np.mean(on_arc(2.9, 2 * step))
     assert builder.joint_arcs(1, 1, 2, 1) == [()]
     far = PushingProblem(standard_slider("box"), [-0.15, 0.05, 2.9], [0, 0, 0], config=PushingConfig(model=ModelOptions(max_contacts=2, max_step_rotation_rad=0.5)))
     assert TreeBuilder(far, BuildOptions(), False).joint_arcs(1, 1, 2, 2) == []  # 2.9 rad in 4 steps of 0.5: no plan

@@ -261,34 +261,38 @@ class TreeBuilder:
         ``before`` contacts behind it and at most ``after`` ahead (the goal's end included),
         and whose other end knot is the start (``joint`` last) or the goal (``joint`` 0).
 
-        Every heading the slider can have at the joint turns at most
-        (knots_per_contact − 1) · max_step_rotation_rad per contact from the start and still
-        reaches the goal (:func:`~contactplan.relax.arcs.two_end_arcs`; the slider does not
-        turn between contacts). ``sectors`` = 1: one copy without arcs; more: one copy per arc
-        of that many (at least one per disjoint piece) covering the reachable headings, or the
-        circle round the start's heading where every heading is reachable; none where no
-        heading is reachable (no plan passes there). A copy's arcs, as (knot, θ_mid,
-        half-width), bound the joint and each inner knot by the headings within reach of both
-        the joint's arc and the fixed end.
+        ``sectors`` = 1: one copy without arcs. More: the headings one contact can turn from
+        that fixed end, (knots_per_contact − 1) · max_step_rotation_rad either way, split into
+        ``sectors`` arcs of equal width; each arc is cut to its hull of the headings the slider
+        can have at the joint at all, within reach of both the start and the goal
+        (:func:`~contactplan.relax.arcs.two_end_arcs`; the slider does not turn between
+        contacts), and an arc holding none of them is dropped with its copy (no plan passes
+        there). Every copy's set lies inside the uncut arc's, so the bound is at least the
+        uncut disjunction's. A copy's arcs, as (knot, θ_mid, half-width), bound the joint and
+        each inner knot by the headings within reach of both the joint's arc and the fixed end
+        (where that is narrower than the fixed end's reach, which its linear step limits
+        already state).
         """
         if sectors <= 1:
             return [()]
         steps, step = self.model.knots_per_contact - 1, self.model.max_step_rotation_rad
         start, goal = (float(np.arctan2(self.ports[port][3], self.ports[port][2])) for port in ("start", "goal"))
-        pieces = two_end_arcs(start, before * steps, goal, after * steps, step)
-        if pieces and max(hi for _, hi in pieces) - min(lo for lo, _ in pieces) >= 2 * np.pi:
-            pieces = [(start - np.pi, start + np.pi)]
-        arcs = split_arcs(pieces, sectors)
         end, end_knot = (start, 0) if joint == steps else (goal, steps)
+        reach = min(np.pi, steps * step)
+        pieces = two_end_arcs(start, before * steps, goal, after * steps, step)
         copies = []
-        for lo, hi in arcs:
+        for lo, hi in split_arcs([(end - reach, end + reach)], sectors):
+            cut = split_arcs([q for p in pieces for q in arc_intersection((lo, hi), p)], 1)
+            if not cut:
+                continue
+            lo, hi = cut[0]
             bounds = [(joint, lo, hi)]
             for k in range(1, steps):
                 near, far = abs(k - joint) * step, abs(k - end_knot) * step
-                inner = arc_intersection((lo - near, hi + near), (end - far, end + far))
-                if inner:
-                    bounds.append((k, *split_arcs(inner, 1)[0]))
-            copies.append(tuple((k, 0.5 * (a + b), max(0.5 * (b - a), MIN_ARC_HALF_WIDTH)) for k, a, b in bounds if b - a < 2 * np.pi))
+                inner = split_arcs(arc_intersection((lo - near, hi + near), (end - far, end + far)), 1)
+                if inner and inner[0][1] - inner[0][0] < 2 * far - 1e-9:
+                    bounds.append((k, *inner[0]))
+            copies.append(tuple((k, 0.5 * (a + b), max(0.5 * (b - a), MIN_ARC_HALF_WIDTH)) for k, a, b in bounds))
         return copies
 
     def routes(self, start: int, slack: int) -> list[tuple[int, ...]]:

@@ -2,8 +2,9 @@
 
 Where the plan's gap (cost − L)/L exceeds ``refine_gap`` after the rounding, the parts holding
 the least bound are relaxed again as one graph per whole contact sequence they hold, with the
-face vertices at the joints between contacts copied once per arc of the slider's heading there
-(``sectors``; :meth:`~contactplan.pushing.graph.BranchBuilder.build`), until the least bound is
+face vertices at the joints between contacts copied once per arc of the headings the slider can
+have there, within reach of both the start and the goal (``sectors``;
+:meth:`~contactplan.pushing.graph.TreeBuilder.joint_arcs`), until the least bound is
 such a part's (:func:`~contactplan.pushing.bounds.localize_least`). Each part's bound only
 rises, so L does. If the gap is still large, the likeliest untried path of every part whose
 bound lies below the plan's cost is rounded (:func:`~contactplan.pushing.rounding.sweep`): a
