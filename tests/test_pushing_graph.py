@@ -221,7 +221,7 @@ def test_joint_arcs_cut_the_sectors_to_the_headings_reachable_from_both_ends():
     for sectors in (2, 3, 5):
         copies = builder.joint_arcs(1, 1, 2, sectors)
         uncut = [on_arc(2.9 - 2 * step + (2 * j + 1) * 2 * step / sectors, 2 * step / sectors) for j in range(sectors)]
-        assert 2 <= len(copies) <= sectors
+        assert len(copies) == sectors
         covered = np.zeros_like(grid, dtype=bool)
         for arcs in copies:
             (knot, middle, half), inner = arcs

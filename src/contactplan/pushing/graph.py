@@ -266,9 +266,10 @@ class TreeBuilder:
         ``sectors`` arcs of equal width; each arc is cut to its hull of the headings the slider
         can have at the joint at all, within reach of both the start and the goal
         (:func:`~contactplan.relax.arcs.two_end_arcs`; the slider does not turn between
-        contacts), and an arc holding none of them is dropped with its copy (no plan passes
-        there). Every copy's set lies inside the uncut arc's, so the bound is at least the
-        uncut disjunction's. A copy's arcs, as (knot, θ_mid, half-width), bound the joint and
+        contacts); an arc holding none of them is dropped (no plan passes there) and the
+        widest cut is halved in its place, so that ``sectors`` copies remain (none where no
+        heading is reachable). Every copy's set lies inside an uncut arc's, so the bound is at
+        least the uncut disjunction's. A copy's arcs, as (knot, θ_mid, half-width), bound the joint and
         each inner knot by the headings within reach of both the joint's arc and the fixed end
         (where that is narrower than the fixed end's reach, which its linear step limits
         already state).
@@ -280,12 +281,14 @@ class TreeBuilder:
         end, end_knot = (start, 0) if joint == steps else (goal, steps)
         reach = min(np.pi, steps * step)
         pieces = two_end_arcs(start, before * steps, goal, after * steps, step)
+        cuts = [split_arcs([q for p in pieces for q in arc_intersection(arc, p)], 1) for arc in split_arcs([(end - reach, end + reach)], sectors)]
+        cuts = [c[0] for c in cuts if c]
+        while cuts and len(cuts) < sectors:  # arcs dropped: halve the widest cut instead
+            w = max(range(len(cuts)), key=lambda i: cuts[i][1] - cuts[i][0])
+            lo, hi = cuts[w]
+            cuts[w : w + 1] = [(lo, 0.5 * (lo + hi)), (0.5 * (lo + hi), hi)]
         copies = []
-        for lo, hi in split_arcs([(end - reach, end + reach)], sectors):
-            cut = split_arcs([q for p in pieces for q in arc_intersection((lo, hi), p)], 1)
-            if not cut:
-                continue
-            lo, hi = cut[0]
+        for lo, hi in cuts:
             bounds = [(joint, lo, hi)]
             for k in range(1, steps):
                 near, far = abs(k - joint) * step, abs(k - end_knot) * step
