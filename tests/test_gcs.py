@@ -88,6 +88,36 @@ def test_relaxations_of_several_graphs_in_threads_mark_the_infeasible_ones():
     assert solutions[2].lower_bound == pytest.approx(7.5, rel=1e-4) and solutions[2].lower_bound <= 7.5
 
 
+def test_a_cutoff_stops_the_relaxation_once_its_certified_bound_passes_it():
+    from contactplan.gcs import solve_relaxations
+    from contactplan.gcs.shortest_path import BoundKind
+    from contactplan.relax.solvers import SolveStatus
+
+    full = solve_relaxation(two_routes(), "s", "t", SolverChoice())
+    assert full.status is SolveStatus.OPTIMAL
+    for cutoff in (5.0, 7.4):
+        stopped = solve_relaxation(two_routes(), "s", "t", SolverChoice(), cutoff=cutoff)
+        assert stopped.status is SolveStatus.CUTOFF and stopped.bound_kind is BoundKind.DUAL
+        assert cutoff <= stopped.lower_bound <= full.lower_bound + 1e-9
+        assert stopped.result.iterations < full.result.iterations
+    above = solve_relaxation(two_routes(), "s", "t", SolverChoice(), cutoff=8.0)  # the optimum lies below: solved to the end
+    assert above.status is SolveStatus.OPTIMAL and above.lower_bound == pytest.approx(full.lower_bound, rel=1e-9)
+    # an infeasible graph's forming certificate passes any cutoff: a bound at least the cutoff, not a solution
+    infeasible, feasible = solve_relaxations([unreachable(), two_routes()], "s", "t", SolverChoice(), cutoff=5.0)
+    assert infeasible.status is SolveStatus.CUTOFF and infeasible.lower_bound >= 5.0 and feasible.lower_bound <= 7.5
+
+
+def test_a_stop_at_the_cutoff_that_certifies_less_is_solved_again(monkeypatch):
+    import contactplan.gcs.shortest_path as shortest_path
+    from contactplan.relax.solvers import SolveStatus
+
+    full = solve_relaxation(two_routes(), "s", "t", SolverChoice())
+    monkeypatch.setattr(shortest_path, "_stop_above", lambda cutoff: lambda info: info.iterations >= 1)  # far too early
+    again = solve_relaxation(two_routes(), "s", "t", SolverChoice(), cutoff=7.0)
+    assert again.status is SolveStatus.OPTIMAL and again.attempts == 2
+    assert again.lower_bound == pytest.approx(full.lower_bound, rel=1e-9)
+
+
 def test_programs_on_outgoing_edges_keep_the_optimum():
     # Same graph, every vertex program imposed on its outgoing edge only: the paths
     # cost the same and the relaxation still bounds them from below.

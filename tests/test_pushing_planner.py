@@ -469,6 +469,28 @@ def test_refining_a_large_gap_gives_the_split_bound_and_never_a_dearer_plan(monk
     assert refined.lower_bound * (1 + 1e-3) <= sectors.lower_bound <= sectors.cost and check_plan(sectors.document) == []
 
 
+def test_refine_solves_its_relaxations_with_more_regularization_unless_the_solver_sets_its_own(monkeypatch):
+    import contactplan.pushing.refine as refining
+    from contactplan.relax.solvers import SolverChoice
+
+    key = "static_regularization_constant"
+    assert dict(refining.refine_solver(SolverChoice()).extra_options)[key] == refining.REGULARIZATION > 1e-8
+    assert dict(refining.refine_solver(SolverChoice(extra_options=((key, 1e-6),))).extra_options)[key] == 1e-6
+    assert refining.refine_solver(SolverChoice(name="scs")).extra_options == ()
+    seen = []
+    real = refining.localize_least
+
+    def recording(relaxed, solver, *args, **kwargs):
+        seen.append(solver)
+        return real(relaxed, solver, *args, **kwargs)
+
+    monkeypatch.setattr(refining, "localize_least", recording)
+    problem = PushingProblem(standard_slider("triangle"), [0.08, -0.06, 2.5], [0, 0, 0], config=config(max_contacts=3, round={"num_paths": 2}))
+    result = PushingPlanner().plan(problem)
+    assert result.stats["refined"] and [dict(s.extra_options).get(key) for s in seen] == [refining.REGULARIZATION]
+    assert problem.config.solver.extra_options == () and check_plan(result.document) == []
+
+
 def test_parallel_rounding_gives_the_serial_plan():
     plans = [PushingPlanner().plan(_triangle(threads=n)) for n in (1, 2)]
     assert plans[0].modes == plans[1].modes

@@ -13,6 +13,7 @@ from an inexact z valid (:mod:`~contactplan.gcs.certificate`).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -78,9 +79,18 @@ def _clarabel_cones(cones):
     return [make[kind](size) for kind, size in cones if size > 0]
 
 
-def solve(program: ConicProgram, tolerance: float, max_iter: int = 200, settings: dict | None = None, feasibility: float | None = None) -> ConicSolution:
+def solve(
+    program: ConicProgram,
+    tolerance: float,
+    max_iter: int = 200,
+    settings: dict | None = None,
+    feasibility: float | None = None,
+    stop: Callable[[object], bool] | None = None,
+) -> ConicSolution:
     """Solve ``program`` with the ``clarabel`` wheel at ``tolerance`` (relative gap) and
-    ``feasibility`` (absolute gap and residuals; default ``tolerance``).
+    ``feasibility`` (absolute gap and residuals; default ``tolerance``). ``stop``, called
+    after every iteration with Clarabel's ``DefaultInfo``, ends the solve early by returning
+    True (status ``CUTOFF``, the iterate as it stands).
 
     ``settings``: further Clarabel settings by name (e.g. ``{"iterative_refinement_enable":
     False}``). The wheel releases the GIL while it solves, so threads solve in parallel.
@@ -103,6 +113,8 @@ def solve(program: ConicProgram, tolerance: float, max_iter: int = 200, settings
     start = time.perf_counter()
     try:
         solver = clarabel.DefaultSolver(sp.csc_matrix((n, n)), program.q, program.A, program.b, _clarabel_cones(program.cones), options)
+        if stop is not None:
+            solver.set_termination_callback(stop)
         result = solver.solve()
     except BaseException as exc:  # a Rust panic arrives as pyo3's PanicException (a BaseException)
         if isinstance(exc, (KeyboardInterrupt, SystemExit)):

@@ -150,6 +150,29 @@ bound is valid whatever the accuracy, and retries that gain less cost more than 
 tighten (benchmarks/RESULTS.md)."""
 
 
+CUTOFF_RESIDUAL = 2000.0
+"""A solve given a cutoff C stops once Clarabel's dual objective d passes
+C (1 + CUTOFF_RESIDUAL · r), with relative dual and primal residuals r, r_p ≤ 1e-4 and
+relative gap ≤ 1e-3 (converging), or passes 20 max(C, 1) with r ≤ 1e-6 (a certificate of
+infeasibility forming: d grows without bound while r_p stays large). Its certified bound is
+then computed, and only if it reaches C is the stop kept; otherwise the relaxation is solved
+again without the cutoff. Measured on the refine stage's relaxations (benchmarks/RESULTS.md):
+the certified bound of a converging iterate lay within 600 r |d| of d, that of a forming
+infeasibility certificate at 0.13–0.9 d; while an infeasibility forms, r and the gap can be
+small with r_p near 1e-3, and the certified bound far below d."""
+
+
+def _stop_above(cutoff: float):
+    """Clarabel's termination callback for ``cutoff`` (:data:`CUTOFF_RESIDUAL`)."""
+
+    def stop(info) -> bool:
+        d, r = info.cost_dual, info.res_dual
+        converging = max(r, info.res_primal) <= 1e-4 and abs(info.gap_rel) <= 1e-3 and d >= cutoff + abs(cutoff) * CUTOFF_RESIDUAL * r
+        return bool(converging or (r <= 1e-6 and d >= 20.0 * max(cutoff, 1.0)))
+
+    return stop
+
+
 def _wheel_settings(choice: SolverChoice) -> dict:
     """``choice.extra_options`` as settings of the ``clarabel`` wheel (same names as Drake's)."""
     import clarabel
@@ -162,11 +185,13 @@ def _wheel_settings(choice: SolverChoice) -> dict:
     return out
 
 
-def _solve_conic(relaxation: RelaxationProgram, choice: SolverChoice, tolerance: float, max_iter: int = 200):
-    """Solve with :data:`_RETRIES` after numerical failures; (solution, attempts)."""
+def _solve_conic(relaxation: RelaxationProgram, choice: SolverChoice, tolerance: float, max_iter: int = 200, cutoff: float | None = None):
+    """Solve with :data:`_RETRIES` after numerical failures; (solution, attempts). With
+    ``cutoff``, the first attempt may stop early (:func:`_stop_above`; status ``CUTOFF``)."""
     base = _wheel_settings(choice)
     for attempt, (label, settings) in enumerate(_RETRIES, start=1):
-        solution = solve(relaxation.program, tolerance, max_iter, {**base, **settings}, min(tolerance, FEASIBILITY))
+        stop = _stop_above(cutoff) if cutoff is not None and attempt == 1 else None
+        solution = solve(relaxation.program, tolerance, max_iter, {**base, **settings}, min(tolerance, FEASIBILITY), stop)
         if solution.status not in (SolveStatus.NUMERICAL_ERROR, SolveStatus.UNBOUNDED):
             return solution, attempt
         log.info("clarabel stopped with %s under %s", solution.solver_status, label)
@@ -191,6 +216,7 @@ def solve_relaxation(
     choice: SolverChoice,
     preprocessing: bool = True,
     method: Literal["conic", "drake"] = "conic",
+    cutoff: float | None = None,
 ) -> RelaxedSolution:
     """Solve the GCS convex relaxation from ``source`` to ``target``.
 
@@ -206,7 +232,10 @@ def solve_relaxation(
     the callers flag); a claim of infeasibility is accepted
     only where its certificate proves it (:data:`INFEASIBLE_FLOOR`), after a re-solve at
     full tolerance if needed. Other solvers, or ``method="drake"``, go through Drake's
-    ``SolveShortestPath`` (``BoundKind.PRIMAL``). ``preprocessing``: Drake's removal of
+    ``SolveShortestPath`` (``BoundKind.PRIMAL``). ``cutoff``: the caller needs the bound only
+    where it lies below this value, so the solve may stop once its certified dual bound
+    reaches it (status ``CUTOFF``; the bound is that dual bound, ≥ ``cutoff``, and the flows
+    are the iterate's; Clarabel only). ``preprocessing``: Drake's removal of
     edges that lie on no source–target path (one small linear program per edge, on
     graphs with cycles; on acyclic ones, and without it, edges on no source–target walk
     are dropped by reachability).
@@ -225,7 +254,14 @@ def solve_relaxation(
     if not relaxation.edges:
         raise InfeasibleProblemError("the GCS relaxation is infeasible (no source-target walk through feasible vertices): the goal cannot be reached", status=SolveStatus.INFEASIBLE)
     tolerance = choice.tolerance * ACCURACY
-    solution, attempts = _solve_conic(relaxation, choice, tolerance)
+    solution, attempts = _solve_conic(relaxation, choice, tolerance, cutoff=cutoff)
+    if solution.status is SolveStatus.CUTOFF:
+        certificate = dual_bound(relaxation, solution.z)
+        if certificate.bound >= cutoff:
+            return _relaxed_solution(graph, relaxation, solution, certificate, start, tolerance, attempts)
+        log.info("GCS relaxation stopped at the cutoff %.6g with a certified bound of only %.6g: solved again", cutoff, certificate.bound)
+        again, more = _solve_conic(relaxation, choice, tolerance)
+        solution, attempts = again, attempts + more
     if solution.status.infeasible:
         floor, extra = _infeasible(relaxation, solution, choice)
         if floor >= INFEASIBLE_FLOOR:
@@ -246,8 +282,13 @@ def solve_relaxation(
     solution, certificate, attempts = _tightened(relaxation, solution, choice, tolerance, attempts)
     if not np.isfinite(certificate.bound):
         raise SolverError("the GCS relaxation's dual iterate certifies no bound (a reduced cost of the wrong sign on an unbounded variable)", solver="clarabel", status=solution.status)
+    return _relaxed_solution(graph, relaxation, solution, certificate, start, tolerance, attempts)
+
+
+def _relaxed_solution(graph: ConvexGraph, relaxation: RelaxationProgram, solution: ConicSolution, certificate, start: float, tolerance: float, attempts: int) -> RelaxedSolution:
+    """The :class:`RelaxedSolution` of a conic solve with its dual ``certificate``."""
     flows = dict.fromkeys(graph.edges, 0.0)
-    phi = np.clip(solution.x[relaxation.box.phi], 0.0, 1.0)
+    phi = np.clip(np.nan_to_num(solution.x[relaxation.box.phi]), 0.0, 1.0)
     flows.update(zip(relaxation.edges, map(float, phi)))
     elapsed = time.perf_counter() - start
     log.info("GCS relaxation: lower bound %.6g (dual, correction %.1e) in %.2f s (clarabel %s)", certificate.bound, certificate.correction, elapsed, solution.solver_status)
@@ -294,11 +335,17 @@ def _solve_drake(graph: ConvexGraph, source: str, target: str, choice: SolverCho
 
 
 def solve_relaxations(
-    graphs: list[ConvexGraph], source: str, target: str, choice: SolverChoice, threads: int = 2, preprocessing: bool = True
+    graphs: list[ConvexGraph],
+    source: str,
+    target: str,
+    choice: SolverChoice,
+    threads: int = 2,
+    preprocessing: bool = True,
+    cutoff: float | None = None,
 ) -> list[RelaxedSolution | None]:
-    """:func:`solve_relaxation` of each graph, ``threads`` at a time (the ``clarabel``
-    wheel and Drake release the GIL while they solve, so threads solve in parallel);
-    None where the relaxation is infeasible (certified).
+    """:func:`solve_relaxation` of each graph (with ``cutoff``), ``threads`` at a time (the
+    ``clarabel`` wheel and Drake release the GIL while they solve, so threads solve in
+    parallel); None where the relaxation is infeasible (certified).
 
     Raises:
         SolverError: the solver failed numerically on one of the graphs.
@@ -307,7 +354,7 @@ def solve_relaxations(
 
     def one(graph: ConvexGraph) -> RelaxedSolution | None:
         try:
-            return solve_relaxation(graph, source, target, choice, preprocessing)
+            return solve_relaxation(graph, source, target, choice, preprocessing, cutoff=cutoff)
         except InfeasibleProblemError:
             return None
 

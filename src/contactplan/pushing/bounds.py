@@ -52,7 +52,8 @@ class RelaxedPart:
         prefix, exact: the contact sequence.
         graph: the graph relaxed.
         solution: its relaxed solution; None where infeasible at the solver's tolerance.
-        bound: the lower bound it certifies on those paths (∞ where infeasible).
+        bound: the lower bound it certifies on those paths (∞ where infeasible; where its
+            solve stopped at a cutoff, status ``cutoff``, the bound reached: at least the cutoff).
         localized: whether ``graph`` is localized.
         sectors: arcs of the heading its joints are split into (1: none).
         screened: solved at the screening tolerance.
@@ -222,10 +223,15 @@ def _recheck_infeasible(parts: list[RelaxedPart], solver: SolverChoice, threads:
     return out
 
 
-def localize_least(relaxed: Relaxed, solver: SolverChoice, threads: int, split: bool = False, sectors: int = 1) -> Relaxed:
+def localize_least(
+    relaxed: Relaxed, solver: SolverChoice, threads: int, split: bool = False, sectors: int = 1, cutoff: float | None = None
+) -> Relaxed:
     """Localize the parts holding the least bound until it is a localized one (with
     ``split``: a localized whole contact sequence; with ``sectors``: of that many heading
-    arcs at the joints). Each part's bound only rises, so the least bound does too, and the
+    arcs at the joints; with ``cutoff``, the cost of a plan in hand, each sequence's solve
+    may stop once its certified bound reaches it: the least bound never lies above a plan's
+    cost, so such a bound decides nothing here, and where it stops it is still a valid
+    bound of its paths, at least ``cutoff``). Each part's bound only rises, so the least bound does too, and the
     bound this ends at is the least localized bound over all parts, whatever the order the
     parts were localized in. The graphs are solved ``threads`` at a time as a queue: as one
     solve ends, the graph of the part with the next least bound (below every finished
@@ -241,7 +247,7 @@ def localize_least(relaxed: Relaxed, solver: SolverChoice, threads: int, split: 
         while True:
             for p, sequence in queue.next_jobs(max(1, threads) - len(running)):
                 graph = builder.build(*sequence, sectors=sectors).graph
-                running[pool.submit(_solve_one, graph, solver)] = (p, sequence, graph)
+                running[pool.submit(_solve_one, graph, solver, cutoff)] = (p, sequence, graph)
             if not running:
                 break
             finished, _ = wait(running, return_when=FIRST_COMPLETED)
@@ -252,9 +258,9 @@ def localize_least(relaxed: Relaxed, solver: SolverChoice, threads: int, split: 
     return replace(relaxed, parts=tuple(parts))
 
 
-def _solve_one(graph: ConvexGraph, solver: SolverChoice) -> RelaxedSolution | None:
+def _solve_one(graph: ConvexGraph, solver: SolverChoice, cutoff: float | None) -> RelaxedSolution | None:
     """The relaxation of ``graph`` (None where it is infeasible), in a worker of the queue."""
-    return solve_relaxations([graph], SOURCE, TARGET, solver, 1, preprocessing=False)[0]
+    return solve_relaxations([graph], SOURCE, TARGET, solver, 1, preprocessing=False, cutoff=cutoff)[0]
 
 
 class _LocalizeQueue:

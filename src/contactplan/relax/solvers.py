@@ -33,7 +33,9 @@ class SolveStatus(StrEnum):
     * ``INFEASIBLE_INACCURATE`` -- an infeasibility certificate short of tolerance;
     * ``UNBOUNDED`` -- a certificate of dual infeasibility (the primal is unbounded or
       infeasible);
-    * ``NUMERICAL_ERROR`` -- the solver failed (no usable iterate).
+    * ``NUMERICAL_ERROR`` -- the solver failed (no usable iterate);
+    * ``CUTOFF`` -- stopped on purpose once its certified bound passed the caller's cutoff:
+      the bound holds, the iterate is not a solution.
     """
 
     OPTIMAL = "optimal"
@@ -42,6 +44,7 @@ class SolveStatus(StrEnum):
     INFEASIBLE_INACCURATE = "infeasible_inaccurate"
     UNBOUNDED = "unbounded"
     NUMERICAL_ERROR = "numerical_error"
+    CUTOFF = "cutoff"
 
     @property
     def usable(self) -> bool:
@@ -65,7 +68,7 @@ CLARABEL_STATUS: dict[str, SolveStatus] = {
     "AlmostDualInfeasible": SolveStatus.UNBOUNDED,
     "NumericalError": SolveStatus.NUMERICAL_ERROR,
     "InsufficientProgress": SolveStatus.NUMERICAL_ERROR,
-    "CallbackTerminated": SolveStatus.NUMERICAL_ERROR,
+    "CallbackTerminated": SolveStatus.CUTOFF,
     "Unsolved": SolveStatus.NUMERICAL_ERROR,
 }
 """The ``clarabel`` wheel's ``SolverStatus`` names."""
