@@ -20,6 +20,7 @@ also fitted against the problem size (t ≈ a·size^c). Writes
 Usage::
 
     python benchmarks/scaling_study.py [--faces 3 4 5 6 7 8 9 10 11 12] [--limit 5] [--workers 1] [--seed 0] [--append]
+    python benchmarks/scaling_study.py --faces 10 12 --write-instances FILE   # the same problems for compare_configs.py
 """
 
 from __future__ import annotations
@@ -303,6 +304,18 @@ def plot(entries: list[dict], fit: dict, path: Path) -> None:
     save_figure(fig, path)
 
 
+def write_instances(path: Path, faces: list[int], limit: int, seed: int) -> None:
+    """The study's problems as an instance file (:func:`contactplan.pushing.instances.load_instances`)."""
+    instances = [
+        {"slider": f"ngon_{n}", "start": pose, "goal": [0.0, 0.0, 0.0], "pusher_start": list(PUSHER_START), "pusher_goal": list(PUSHER_START)}
+        for n in faces for pose in start_poses(n, limit, seed)
+    ]
+    sliders = {f"ngon_{n}": regular_polygon(n).tolist() for n in faces}
+    protocol = f"scaling_study.py: regular N_F-gons of {BOX_AREA_M2} m², N_F in {faces}, the first {limit} accepted start poses of seed {seed}"
+    path.write_text(json.dumps({"protocol": protocol, "seed": seed, "sliders": sliders, "instances": instances}, indent=1))
+    log.info("wrote %d instances to %s", len(instances), path)
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -315,7 +328,13 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--config-json", default="{}", help="PushingConfig overrides as JSON")
     parser.add_argument("--append", action="store_true",
                         help="keep the runs already in the results file (run the study in chunks of N_F values)")
+    parser.add_argument("--write-instances", type=Path, default=None, metavar="FILE",
+                        help="write the selected problems as an instance file (sliders ngon_N) and exit, for a paired "
+                             "run of two versions with compare_configs.py --instances FILE")
     args = parser.parse_args(argv)
+    if args.write_instances is not None:
+        write_instances(args.write_instances, args.faces, args.limit, args.seed)
+        return 0
     setup_run()
     started = time.time()
     overrides = json.loads(args.config_json)
