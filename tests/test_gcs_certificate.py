@@ -94,8 +94,8 @@ def test_a_claim_of_infeasibility_without_a_certificate_is_not_trusted(monkeypat
 
     real = sp.solve
 
-    def lying(program, tolerance, max_iter=200, settings=None, feasibility=None):
-        out = real(program, tolerance, max_iter, settings, feasibility)
+    def lying(program, tolerance, max_iter=200, settings=None, feasibility=None, stop=None):
+        out = real(program, tolerance, max_iter, settings, feasibility, stop=stop)
         return type(out)(out.x, out.s, np.zeros_like(out.z), SolveStatus.INFEASIBLE, "PrimalInfeasible", np.nan, np.nan, 1, 0.0)
 
     monkeypatch.setattr(sp, "solve", lying)
@@ -131,9 +131,9 @@ def test_an_inexact_stop_is_solved_again_only_while_its_bound_is_loose(monkeypat
 
     real, calls = sp.solve, []
 
-    def first_inexact(program, tolerance, max_iter_=200, settings=None, feasibility=None):
+    def first_inexact(program, tolerance, max_iter_=200, settings=None, feasibility=None, stop=None):
         calls.append(settings)
-        out = real(program, tolerance, max_iter if len(calls) == 1 else max_iter_, settings, feasibility)
+        out = real(program, tolerance, max_iter if len(calls) == 1 else max_iter_, settings, feasibility, stop=stop)
         if len(calls) == 1:
             return type(out)(out.x, out.s, out.z, SolveStatus.INACCURATE, "AlmostSolved", out.primal_objective, out.dual_objective, out.iterations, 0.0)
         return out
@@ -149,7 +149,7 @@ def test_an_inexact_stop_is_solved_again_only_while_its_bound_is_loose(monkeypat
 def test_a_relaxation_the_wheel_cannot_solve_is_solved_through_drake_with_a_primal_bound(monkeypatch):
     import contactplan.gcs.shortest_path as sp
 
-    def failing(program, tolerance, max_iter=200, settings=None, feasibility=None):
+    def failing(program, tolerance, max_iter=200, settings=None, feasibility=None, stop=None):
         n, m = program.A.shape[1], program.A.shape[0]
         nan = float("nan")
         return sp.ConicSolution(np.full(n, nan), np.full(m, nan), np.full(m, nan), SolveStatus.NUMERICAL_ERROR, "NumericalError", nan, nan, 0, 0.0)

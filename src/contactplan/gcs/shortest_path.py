@@ -191,7 +191,7 @@ def _solve_conic(relaxation: RelaxationProgram, choice: SolverChoice, tolerance:
     base = _wheel_settings(choice)
     for attempt, (label, settings) in enumerate(_RETRIES, start=1):
         stop = _stop_above(cutoff) if cutoff is not None and attempt == 1 else None
-        solution = solve(relaxation.program, tolerance, max_iter, {**base, **settings}, min(tolerance, FEASIBILITY), stop)
+        solution = solve(relaxation.program, tolerance, max_iter, {**base, **settings}, min(tolerance, FEASIBILITY), stop=stop)
         if solution.status not in (SolveStatus.NUMERICAL_ERROR, SolveStatus.UNBOUNDED):
             return solution, attempt
         log.info("clarabel stopped with %s under %s", solution.solver_status, label)
