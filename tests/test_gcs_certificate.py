@@ -146,6 +146,28 @@ def test_an_inexact_stop_is_solved_again_only_while_its_bound_is_loose(monkeypat
         assert relaxed.lower_bound == pytest.approx(OPTIMUM, rel=1e-6)
 
 
+def test_a_retry_that_would_repeat_the_solvers_own_settings_is_skipped(monkeypatch):
+    # A solver choice that already sets the "more static regularization" retry's value: after a
+    # numerical failure the next solve changes a setting instead of solving the same way again.
+    import contactplan.gcs.shortest_path as sp
+
+    real, seen = sp.solve, []
+
+    def first_fails(program, tolerance, max_iter=200, settings=None, feasibility=None, stop=None):
+        seen.append(dict(settings))
+        out = real(program, tolerance, max_iter, settings, feasibility, stop=stop)
+        if len(seen) == 1:
+            return type(out)(out.x, out.s, out.z, SolveStatus.NUMERICAL_ERROR, "NumericalError", np.nan, np.nan, 1, 0.0)
+        return out
+
+    monkeypatch.setattr(sp, "solve", first_fails)
+    choice = SolverChoice(extra_options=(("static_regularization_constant", 1e-7),))
+    relaxed = sp.solve_relaxation(two_routes(), "s", "t", choice)
+    assert len(seen) == 2 and seen[0] != seen[1] and seen[1]["max_step_fraction"] == 0.95
+    assert relaxed.attempts == 2 and relaxed.lower_bound == pytest.approx(OPTIMUM, rel=1e-6)
+    assert [label for label, _ in sp.retries_for(sp._wheel_settings(SolverChoice()))] == [label for label, _ in sp._RETRIES]
+
+
 def test_a_relaxation_the_wheel_cannot_solve_is_solved_through_drake_with_a_primal_bound(monkeypatch):
     import contactplan.gcs.shortest_path as sp
 

@@ -60,7 +60,7 @@ def _wheel(prog, xs: dict, choice: SolverChoice) -> RestrictionSolve:
     from contactplan.gcs.relaxation import RelaxationProgram
     from contactplan.gcs.cost_bounds import one_copy_program
     from contactplan.gcs.conic import solve
-    from contactplan.gcs.shortest_path import _RETRIES, INFEASIBLE_FLOOR, _wheel_settings
+    from contactplan.gcs.shortest_path import INFEASIBLE_FLOOR, _wheel_settings, retries_for
 
     data = copy_data(prog)
     if data.bounds.empty:  # interval propagation proves the path infeasible
@@ -70,7 +70,7 @@ def _wheel(prog, xs: dict, choice: SolverChoice) -> RestrictionSolve:
     n = data.form.num_vars
     base = _wheel_settings(choice)
     status = SolveStatus.NUMERICAL_ERROR
-    for label, settings in _RETRIES:
+    for label, settings in retries_for(base):
         solution = solve(program, choice.tolerance, 400, {**base, **settings})
         status = solution.status
         if status.infeasible and infeasibility_floor(relaxation, solution.z) >= INFEASIBLE_FLOOR:

@@ -185,17 +185,25 @@ def _wheel_settings(choice: SolverChoice) -> dict:
     return out
 
 
+def retries_for(base: dict) -> list[tuple[str, dict]]:
+    """:data:`_RETRIES` for a solve whose own settings are ``base``: the first (``base`` as it
+    is), then only those that change one of its settings (a solver choice that already sets
+    the retry's value would solve the same program the same way again)."""
+    return [_RETRIES[0]] + [(label, settings) for label, settings in _RETRIES[1:] if any(base.get(k) != v for k, v in settings.items())]
+
+
 def _solve_conic(relaxation: RelaxationProgram, choice: SolverChoice, tolerance: float, max_iter: int = 200, cutoff: float | None = None):
-    """Solve with :data:`_RETRIES` after numerical failures; (solution, attempts). With
+    """Solve with :func:`retries_for` after numerical failures; (solution, attempts). With
     ``cutoff``, the first attempt may stop early (:func:`_stop_above`; status ``CUTOFF``)."""
     base = _wheel_settings(choice)
-    for attempt, (label, settings) in enumerate(_RETRIES, start=1):
+    retries = retries_for(base)
+    for attempt, (label, settings) in enumerate(retries, start=1):
         stop = _stop_above(cutoff) if cutoff is not None and attempt == 1 else None
         solution = solve(relaxation.program, tolerance, max_iter, {**base, **settings}, min(tolerance, FEASIBILITY), stop=stop)
         if solution.status not in (SolveStatus.NUMERICAL_ERROR, SolveStatus.UNBOUNDED):
             return solution, attempt
         log.info("clarabel stopped with %s under %s", solution.solver_status, label)
-    return solution, len(_RETRIES)
+    return solution, len(retries)
 
 
 def _infeasible(relaxation: RelaxationProgram, solution: ConicSolution, choice: SolverChoice) -> tuple[float, int]:
@@ -304,7 +312,7 @@ def _tightened(relaxation: RelaxationProgram, solution: ConicSolution, choice: S
     below its primal objective, keeping the highest certified bound."""
     certificate = dual_bound(relaxation, solution.z)
     base = _wheel_settings(choice)
-    for label, settings in _RETRIES[1:] if solution.status is SolveStatus.INACCURATE else ():
+    for label, settings in retries_for(base)[1:] if solution.status is SolveStatus.INACCURATE else ():
         if solution.primal_objective - certificate.bound <= RETRY_LOOSENESS * abs(solution.primal_objective):
             break
         again = solve(relaxation.program, tolerance, 400, {**base, **settings}, min(tolerance, FEASIBILITY))
