@@ -323,6 +323,24 @@ def test_a_killed_run_resumes_to_the_same_dataset(tmp_path, monkeypatch):
     assert content_hash(tmp_path / "one_worker") == reference
 
 
+def test_a_run_killed_while_writing_its_manifest_starts_again(tmp_path, monkeypatch):
+    spec = fake_spec()
+    _generate(tmp_path / "whole", spec, episodes=2)
+    _kill_at(monkeypatch, 1)  # the manifest's rename, the run's first write
+    with pytest.raises(Killed):
+        _generate(tmp_path / "killed", spec, episodes=2)
+    monkeypatch.undo()
+    assert read_manifest(tmp_path / "killed") is None and any((tmp_path / "killed/.contactplan").glob("*.partial"))
+    assert _generate(tmp_path / "killed", spec, episodes=2).episodes == 2
+    assert content_hash(tmp_path / "killed") == content_hash(tmp_path / "whole")
+    assert not list((tmp_path / "killed").rglob("*.partial"))
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other/.contactplan").mkdir()
+    (tmp_path / "other/.contactplan/notes.txt").write_text("not ours")
+    with pytest.raises(InputError, match="holds no contactplan dataset"):
+        _generate(tmp_path / "other", spec, episodes=1)
+
+
 def test_cli_refuses_bad_input_with_one_line_and_writes_nothing(tmp_path, capsys):
     out = tmp_path / "new"
     assert main(["generate", "--episodes", "3", "--out", str(out), "--sliders", "box,blob"]) == 2

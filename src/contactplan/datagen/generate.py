@@ -27,7 +27,7 @@ from typing import Callable
 
 from contactplan.datagen.engines import make_engine
 from contactplan.datagen.episode import EpisodeOptions, EpisodeResult, EpisodeStatus, execute
-from contactplan.datagen.formats import create_store, episode_metadata, open_store
+from contactplan.datagen.formats import create_store, episode_metadata, open_store, remove_partials
 from contactplan.datagen.manifest import FOLDER, DirectoryLock, Journal, Manifest, Staging, check_target, write_manifest
 from contactplan.datagen.spec import DatasetSpec, RunOptions
 from contactplan.datagen.tasks import draw_task
@@ -214,6 +214,7 @@ def generate(
     try:
         out.mkdir(parents=True, exist_ok=True)
         if not continuing:
+            remove_partials(out / FOLDER)
             write_manifest(out, manifest)
         lock = DirectoryLock(out)
         try:

@@ -94,13 +94,26 @@ def write_manifest(root: Path, manifest: Manifest) -> None:
     atomic_write(manifest_path(root), json.dumps(manifest.to_json(), indent=1, sort_keys=True).encode())
 
 
+def _unborn(root: Path) -> bool:
+    """Whether ``root`` is empty but for a ``.contactplan/`` that holds no manifest, only a
+    lock and ``*.partial`` files."""
+    entries = list(root.iterdir())
+    if not entries:
+        return True
+    if [e.name for e in entries] != [FOLDER] or not entries[0].is_dir():
+        return False
+    return all(p.is_file() and (p.name == "lock" or p.name.endswith(".partial")) for p in entries[0].iterdir())
+
+
 def check_target(root: Path, manifest: Manifest) -> bool:
     """Whether ``root`` already holds this dataset (True: continue it) or is free for it
-    (False: absent or empty); InputError if it holds anything else."""
+    (False: absent, empty, or holding only what a run killed before its manifest was
+    written leaves: ``.contactplan/`` with a lock and temporary files); InputError if it
+    holds anything else."""
     root = Path(root)
     if root.exists() and not root.is_dir():
         raise InputError(f"{root} exists and is not a directory.")
-    if not root.exists() or not any(root.iterdir()):
+    if not root.exists() or _unborn(root):
         return False
     existing = read_manifest(root)
     if existing is None:
