@@ -152,6 +152,41 @@ def _dataset(root: Path, spec, results) -> object:
     return store
 
 
+def test_an_episodes_video_bytes_do_not_depend_on_what_the_heap_held(tmp_path):
+    import ctypes
+
+    from contactplan.datagen.episode import EpisodeOptions
+    from contactplan.datagen.formats import video
+
+    if video._MALLOPT is None:
+        pytest.skip("the C library is not glibc: no M_PERTURB")
+    libc = ctypes.CDLL(None)
+    libc.malloc.restype, libc.malloc.argtypes, libc.free.argtypes = ctypes.c_void_p, [ctypes.c_size_t], [ctypes.c_void_p]
+    size = 1 << 16  # above glibc's per-thread cache, below its mmap threshold
+    for fill_inside in (False, True):
+        block = libc.malloc(size)
+        ctypes.memset(block, 0x33, size)
+        libc.free(block)
+        if fill_inside:
+            with video.defined_heap():
+                block = libc.malloc(size)
+        else:
+            block = libc.malloc(size)
+        content = ctypes.string_at(block, size)
+        libc.free(block)
+        assert (content == bytes([video.HEAP_FILL ^ 0xFF]) * size) == fill_inside
+    spec = fake_spec(format="lerobot", image_size=32)
+    options = EpisodeOptions(spec)
+    episodes = [fake_execute((draw_task(spec, k), options, 1)).data.img for k in (0, 1, 2)]
+    clean = [video.encode_mp4(frames, spec.fps) for frames in episodes]
+    rng = np.random.default_rng(0)
+    for k in rng.integers(0, 3, 45):  # encodes between reads of other videos, as a writer and its checks do
+        assert video.encode_mp4(episodes[k], spec.fps) == clean[k]
+        (tmp_path / "x.mp4").write_bytes(clean[(k + 1) % 3])
+        video.video_info(tmp_path / "x.mp4")
+        video.decode_mp4(tmp_path / "x.mp4")
+
+
 class Killed(BaseException):
     """The process 'dies' here: nothing after this point happens."""
 

@@ -2,13 +2,24 @@
 
 Frames are encoded by libx264 (bundled in PyAV's wheels) in yuv420p at the recording
 rate, frame k at presentation time k / fps, one thread and a group of pictures of
-``GOP`` frames (short groups make LeRobot's random access cheap). One thread makes the
-bytes a function of the frames alone: the same episode gives the same file.
+``GOP`` frames (short groups make LeRobot's random access cheap).
+
+The bytes are a function of the frames alone, so that the same episode gives the same
+file in any process: one encoder thread, and the encode runs with every heap block it
+allocates filled with a fixed byte (glibc's ``mallopt(M_PERTURB)``, see
+:func:`defined_heap`). libx264 reads memory it has not written (past the rows of the
+frames it is given); left as the heap had it, the same frames gave a different file on
+about one encode in a hundred in a long-running process. Where the C library has no
+``M_PERTURB`` (not glibc) the encode runs as it is and that guarantee does not hold.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
 import io
+import threading
+from contextlib import contextmanager
 from fractions import Fraction
 from pathlib import Path
 
@@ -18,6 +29,40 @@ CODEC = "libx264"
 PIX_FMT = "yuv420p"
 GOP = 2
 CRF = 18
+M_PERTURB = -6
+"""glibc's ``mallopt`` parameter: the byte blocks are filled with when allocated and freed."""
+HEAP_FILL = 0x5A
+
+_heap_lock = threading.Lock()
+
+
+def _mallopt():
+    """glibc's ``mallopt``, or None where the C library is not glibc."""
+    try:
+        libc = ctypes.CDLL(ctypes.util.find_library("c") or None)
+        if not hasattr(libc, "gnu_get_libc_version"):
+            return None
+        return libc.mallopt
+    except OSError:
+        return None
+
+
+_MALLOPT = _mallopt()
+
+
+@contextmanager
+def defined_heap():
+    """While open (one holder at a time), every heap block handed out or freed by glibc
+    above its per-thread cache size is filled with a fixed byte, so code that reads
+    memory it never wrote reads the same bytes in any process; a no-op without glibc."""
+    with _heap_lock:
+        if _MALLOPT is None or not _MALLOPT(M_PERTURB, HEAP_FILL):
+            yield
+            return
+        try:
+            yield
+        finally:
+            _MALLOPT(M_PERTURB, 0)
 
 
 def encode_mp4(frames: np.ndarray, fps: int) -> bytes:
@@ -25,7 +70,7 @@ def encode_mp4(frames: np.ndarray, fps: int) -> bytes:
     import av
 
     buffer = io.BytesIO()
-    with av.open(buffer, mode="w", format="mp4") as container:
+    with defined_heap(), av.open(buffer, mode="w", format="mp4") as container:
         stream = container.add_stream(CODEC, rate=fps, options={"crf": str(CRF), "g": str(GOP), "threads": "1", "bf": "0"})
         stream.codec_context.width, stream.codec_context.height = int(frames.shape[2]), int(frames.shape[1])
         stream.codec_context.pix_fmt = PIX_FMT
