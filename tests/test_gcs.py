@@ -171,6 +171,25 @@ def test_forbidden_vertex_moves_the_flow_until_allowed_again():
     assert solve_relaxation(g, "s", "t", SolverChoice()).lower_bound <= 7.5 + 1e-5
 
 
+def test_drakes_graph_is_built_on_first_use_with_the_edges_forbidden_before():
+    g = two_routes()
+    g.forbid_entering("B2")
+    assert solve_relaxation(g, "s", "t", SolverChoice()).lower_bound == pytest.approx(10.0, rel=1e-4)
+    assert g._drake is None  # Clarabel relaxes the graph's own conic program
+    scs = SolverChoice("scs", 1e-7)
+    assert solve_relaxation(g, "s", "t", scs).lower_bound == pytest.approx(10.0, rel=1e-3)
+    mirror = g.drake()
+    assert set(mirror.edges) == set(g.edges) and set(mirror.vertices) == set(g.vertices)
+    g.allow_all()
+    assert solve_relaxation(g, "s", "t", scs).lower_bound == pytest.approx(7.5, rel=1e-3)
+    g.add_vertex("C", segment(0.0))  # a straight route of cost 9, added once the mirror exists
+    g.add_edge("s", "C", port_u="state")
+    g.add_edge("C", "t", port_v="state")
+    assert g.drake() is mirror and ("C", "t") in mirror.edges
+    g.forbid_entering("t")
+    assert not mirror.gcs.SolveShortestPath(mirror.vertices["s"], mirror.vertices["t"]).is_success()
+
+
 def test_paths_are_enumerated_and_cycles_rejected():
     from contactplan.errors import InputError
     from contactplan.gcs import all_paths, count_paths

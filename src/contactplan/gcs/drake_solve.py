@@ -76,6 +76,7 @@ def solve_with_retries(choice: SolverChoice, solve, preprocessing: bool = True):
 def solve_shortest_path(graph, source: str, target: str, choice: SolverChoice, preprocessing: bool = True):
     """Drake's ``SolveShortestPath`` with ``convex_relaxation`` (and the retries above);
     returns (result, status word, attempts)."""
+    mirror = graph.drake()
     return solve_with_retries(
-        choice, lambda options: graph.gcs.SolveShortestPath(graph.vertices[source], graph.vertices[target], options), preprocessing
+        choice, lambda options: mirror.gcs.SolveShortestPath(mirror.vertices[source], mirror.vertices[target], options), preprocessing
     )

@@ -1,4 +1,4 @@
-"""A name-addressed graph of convex programs, built on pydrake ``GraphOfConvexSets``.
+"""A name-addressed graph of convex programs, and its pydrake ``GraphOfConvexSets``.
 
 Each vertex is given as a convex ``MathematicalProgram`` (:class:`VertexProgram`). Its
 linear constraints become the vertex set (an ``HPolyhedron``, whose perspective is
@@ -9,10 +9,18 @@ Vertices placing the same program object share its parsed form (set, bindings; t
 box's tree (283 vertices, 370 edges) this builds the graph 2.3 times faster than parsing
 every vertex and adding one symbolic formula per port entry. Graphs built from the same
 programs (the branches of a tree) can share one :class:`ProgramCache`.
+
+The graph itself is names, parsed programs and port equations: what the relaxation
+(:mod:`~contactplan.gcs.relaxation`) and the restrictions (:meth:`ConvexGraph.restriction`)
+are assembled from. The ``GraphOfConvexSets`` holding the same vertices, edges and
+φ constraints (:meth:`ConvexGraph.drake`) is built on first use, for the solvers other
+than Clarabel and the fallbacks that go through Drake, and kept up to date after; a
+graph relaxed only by Clarabel never builds it.
 """
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -102,42 +110,58 @@ _CONIC = (
 )
 
 
+@dataclass
+class DrakeMirror:
+    """A :class:`ConvexGraph` as pydrake objects: the ``GraphOfConvexSets`` and its
+    vertices and edges by name."""
+
+    gcs: object
+    vertices: dict[str, object] = field(default_factory=dict)
+    edges: dict[tuple[str, str], object] = field(default_factory=dict)
+
+
 class ConvexGraph:
-    """Builder of a ``GraphOfConvexSets`` whose vertices and edges are addressed by name.
+    """A graph of convex programs addressed by name (module docstring).
 
     With ``costs_on_edges`` (the default) the cost ℓ_v of a vertex is charged on each
     incoming edge e, evaluated on that edge's copy of x_v. A path pays the same, but
     the relaxation pays Σ_e φ_e ℓ_v(z_e/φ_e) ≥ φ_v ℓ_v(Σ_e z_e/φ_v): flows entering v
     from different edges can no longer average their states to lower a convex cost,
     which tightens the lower bound.
+
+    Attributes:
+        vertices: vertex name → its program (None for a point).
+        programs: vertex name → its program, for the program vertices.
+        edges: (u, v) → the ports (port_u, port_v) the edge equates.
+        forbidden: edges fixed to φ = 0 (:meth:`forbid_entering`).
     """
 
     def __init__(self, costs_on_edges: bool = True, cache: ProgramCache | None = None) -> None:
-        from pydrake.geometry.optimization import GraphOfConvexSets
-
-        self.gcs = GraphOfConvexSets()
         self.costs_on_edges = costs_on_edges
         self._costs: dict[str, list] = {}
         self._on_out_edges: dict[str, tuple[list, list]] = {}
         self._cache = cache if cache is not None else ProgramCache()
-        self.vertices: dict[str, object] = {}
+        self.vertices: dict[str, VertexProgram | None] = {}
         self.programs: dict[str, VertexProgram] = {}
-        self.edges: dict[tuple[str, str], object] = {}
+        self.edges: dict[tuple[str, str], tuple[str, str]] = {}
         self._ports: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
         self._points: dict[str, np.ndarray] = {}
         self._parts: dict[str, _Template] = {}
         self._edge_rows: dict[tuple[str, str], tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = {}
         self.forbidden: set[tuple[str, str]] = set()
+        self._drake: DrakeMirror | None = None
+        self._drake_lock = threading.Lock()
 
     def add_point(self, name: str, value: np.ndarray, port: str = "state") -> None:
         """A vertex fixed at ``value`` (source or target) exposing it as ``port``."""
-        from pydrake.geometry.optimization import Point
-
+        if name in self.vertices:
+            raise InputError(f"duplicate vertex name {name!r}")
         value = np.asarray(value, dtype=float)
-        vertex = self.gcs.AddVertex(Point(value), name)
-        self.vertices[name] = vertex
+        self.vertices[name] = None
         self._points[name] = value
         self._ports[name] = {port: (np.eye(len(value)), np.zeros(len(value)))}
+        if self._drake is not None:
+            self._mirror_vertex(self._drake, name)
 
     def add_vertex(self, name: str, vp: VertexProgram, on_out_edges: bool = False) -> None:
         """Place the convex program ``vp`` on a new vertex called ``name``.
@@ -154,21 +178,15 @@ class ConvexGraph:
             raise InputError(f"duplicate vertex name {name!r}")
         template = self._template(vp, on_out_edges)
         self._parts[name] = template
-        vertex = self.gcs.AddVertex(template.set, name)
-        x = vertex.x()
         if on_out_edges:
             self._on_out_edges[name] = (template.constraints, template.costs)
-        else:
-            for evaluator, idx in template.constraints:
-                vertex.AddConstraint(Binding[Constraint](evaluator, x[idx]))
-            if self.costs_on_edges:
-                self._costs[name] = template.costs
-            else:
-                for evaluator, idx in template.costs:
-                    vertex.AddCost(Binding[Cost](evaluator, x[idx]))
+        elif self.costs_on_edges:
+            self._costs[name] = template.costs
         self._ports[name] = self._affine_ports(vp)
-        self.vertices[name] = vertex
+        self.vertices[name] = vp
         self.programs[name] = vp
+        if self._drake is not None:
+            self._mirror_vertex(self._drake, name)
 
     def _template(self, vp: VertexProgram, on_out_edges: bool) -> _Template:
         """The parsed program of ``vp``, once per program object (many vertices of a
@@ -207,11 +225,8 @@ class ConvexGraph:
         pv = self._ports[v].get(port_v, self._ports[v].get("state"))
         if pu is None or pv is None or pu[0].shape[0] != pv[0].shape[0]:
             raise InputError(f"edge {u!r} -> {v!r}: ports {port_u!r}/{port_v!r} do not match")
-        from pydrake.solvers import Binding, Constraint, Cost, LinearEqualityConstraint
-
-        edge = self.gcs.AddEdge(self.vertices[u], self.vertices[v], f"{u}->{v}")
-        # port_u(x_u) = port_v(x_v): M_u x_u − M_v x_v = m_v − m_u, one binding on the
-        # columns that enter; rows between two constants hold by construction.
+        # port_u(x_u) = port_v(x_v): M_u x_u − M_v x_v = m_v − m_u, one equation block on
+        # the columns that enter; rows between two constants hold by construction.
         cols_u, cols_v = np.flatnonzero(np.any(pu[0], axis=0)), np.flatnonzero(np.any(pv[0], axis=0))
         A = np.hstack([pu[0][:, cols_u], -pv[0][:, cols_v]])
         rhs = pv[1] - pu[1]
@@ -219,9 +234,53 @@ class ConvexGraph:
         if not np.allclose(rhs[~rows], 0.0, atol=1e-9):
             raise InputError(f"edge {u!r} -> {v!r}: the fixed parts of ports {port_u!r}/{port_v!r} differ")
         self._edge_rows[(u, v)] = (A[rows], rhs[rows], cols_u, cols_v)
-        if np.any(rows):
+        self.edges[(u, v)] = (port_u, port_v)
+        if self._drake is not None:
+            self._mirror_edge(self._drake, u, v)
+
+    def drake(self) -> DrakeMirror:
+        """The graph as a pydrake ``GraphOfConvexSets`` (built on the first call, with the
+        φ constraints of :attr:`forbidden`; kept up to date after)."""
+        with self._drake_lock:
+            if self._drake is None:
+                from pydrake.geometry.optimization import GraphOfConvexSets
+
+                mirror = DrakeMirror(GraphOfConvexSets())
+                for name in self.vertices:
+                    self._mirror_vertex(mirror, name)
+                for u, v in self.edges:
+                    self._mirror_edge(mirror, u, v)
+                for key in self.forbidden:
+                    mirror.edges[key].AddPhiConstraint(False)
+                self._drake = mirror
+            return self._drake
+
+    def _mirror_vertex(self, mirror: DrakeMirror, name: str) -> None:
+        from pydrake.geometry.optimization import Point
+        from pydrake.solvers import Binding, Constraint, Cost
+
+        if name in self._points:
+            mirror.vertices[name] = mirror.gcs.AddVertex(Point(self._points[name]), name)
+            return
+        template = self._parts[name]
+        vertex = mirror.vertices[name] = mirror.gcs.AddVertex(template.set, name)
+        if name in self._on_out_edges:
+            return
+        x = vertex.x()
+        for evaluator, idx in template.constraints:
+            vertex.AddConstraint(Binding[Constraint](evaluator, x[idx]))
+        if not self.costs_on_edges:
+            for evaluator, idx in template.costs:
+                vertex.AddCost(Binding[Cost](evaluator, x[idx]))
+
+    def _mirror_edge(self, mirror: DrakeMirror, u: str, v: str) -> None:
+        from pydrake.solvers import Binding, Constraint, Cost, LinearEqualityConstraint
+
+        edge = mirror.edges[(u, v)] = mirror.gcs.AddEdge(mirror.vertices[u], mirror.vertices[v], f"{u}->{v}")
+        A, rhs, cols_u, cols_v = self._edge_rows[(u, v)]
+        if len(rhs):
             variables = np.concatenate([edge.xu()[cols_u], edge.xv()[cols_v]])
-            edge.AddConstraint(Binding[Constraint](LinearEqualityConstraint(A[rows], rhs[rows]), variables))
+            edge.AddConstraint(Binding[Constraint](LinearEqualityConstraint(A, rhs), variables))
         for evaluator, index in self._costs.get(v, []):
             edge.AddCost(Binding[Cost](evaluator, edge.xv()[index]))
         constraints, costs = self._on_out_edges.get(u, ((), ()))
@@ -229,7 +288,6 @@ class ConvexGraph:
             edge.AddConstraint(Binding[Constraint](evaluator, edge.xu()[index]))
         for evaluator, index in costs:
             edge.AddCost(Binding[Cost](evaluator, edge.xu()[index]))
-        self.edges[(u, v)] = edge
 
     def restriction(self, path: tuple[str, ...]):
         """The convex restriction to ``path`` as its own ``MathematicalProgram``: each
@@ -300,20 +358,22 @@ class ConvexGraph:
         return cached[1]
 
     def vertex_values(self, name: str, result) -> np.ndarray:
-        """Values of the program variables of vertex ``name`` in a GCS result."""
-        return np.asarray(self.vertices[name].GetSolution(result), dtype=float)
+        """Values of the program variables of vertex ``name`` in a result of :meth:`drake`'s graph."""
+        return np.asarray(self.drake().vertices[name].GetSolution(result), dtype=float)
 
     def forbid_entering(self, name: str) -> None:
         """Fix φ_e = 0 on every edge into vertex ``name`` (until :meth:`allow_all`)."""
-        for (u, v), edge in self.edges.items():
-            if v == name:
-                edge.AddPhiConstraint(False)
-                self.forbidden.add((u, v))
+        for key in self.edges:
+            if key[1] == name and key not in self.forbidden:
+                self.forbidden.add(key)
+                if self._drake is not None:
+                    self._drake.edges[key].AddPhiConstraint(False)
 
     def allow_all(self) -> None:
         """Remove every φ constraint set by :meth:`forbid_entering`."""
-        for edge in self.edges.values():
-            edge.ClearPhiConstraints()
+        if self._drake is not None:
+            for key in self.forbidden:
+                self._drake.edges[key].ClearPhiConstraints()
         self.forbidden.clear()
 
     def program_copies(self, name: str) -> int:

@@ -337,7 +337,7 @@ def _solve_drake(graph: ConvexGraph, source: str, target: str, choice: SolverCho
         if word in INFEASIBLE_STATUSES:
             raise InfeasibleProblemError(f"the GCS relaxation is infeasible ({choice.name} status {word}): the goal cannot be reached", status=word)
         raise SolverError(f"{choice.name} failed on the GCS relaxation with status {word}{solver_word(result)} after {attempts} attempts", solver=choice.name, status=word)
-    flows = {key: float(result.GetSolution(edge.phi())) for key, edge in graph.edges.items()}
+    flows = {key: float(result.GetSolution(edge.phi())) for key, edge in graph.drake().edges.items()}
     cost = float(result.get_optimal_cost())
     return RelaxedSolution(cost, flows, result, elapsed, status, BoundKind.PRIMAL, cost, solver=choice.name, tolerance=choice.tolerance, attempts=attempts)
 
@@ -384,9 +384,10 @@ def restrict(graph: ConvexGraph, path: tuple[str, ...], choice: SolverChoice) ->
     of :data:`~contactplan.gcs.drake_solve.CLARABEL_RETRIES`; where all of them fail, by the
     other methods of :mod:`~contactplan.gcs.restriction` (the candidate's ``method``); a
     path none of them solves is logged as a warning and keeps status ``NUMERICAL_ERROR``."""
-    edges = [graph.edges[(a, b)] for a, b in zip(path, path[1:])]
+    mirror = graph.drake()
+    edges = [mirror.edges[(a, b)] for a, b in zip(path, path[1:])]
     start = time.perf_counter()
-    result, _, _ = solve_with_retries(choice, lambda options: graph.gcs.SolveConvexRestriction(edges, options), False)
+    result, _, _ = solve_with_retries(choice, lambda options: mirror.gcs.SolveConvexRestriction(edges, options), False)
     elapsed = time.perf_counter() - start
     status = drake_status(result)
     if result.is_success():
