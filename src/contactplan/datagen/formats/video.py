@@ -8,8 +8,8 @@ The bytes are a function of the frames alone, so that the same episode gives the
 file in any process: one encoder thread, and the encode runs with every heap block it
 allocates filled with a fixed byte (glibc's ``mallopt(M_PERTURB)``, see
 :func:`defined_heap`). libx264 reads memory it has not written (past the rows of the
-frames it is given); left as the heap had it, the same frames gave a different file on
-about one encode in a hundred in a long-running process. Where the C library has no
+frames it is given); with the heap as it happens to be, the same frames give another file
+on a few encodes in a long-running process (benchmarks/RESULTS.md). Where the C library has no
 ``M_PERTURB`` (not glibc) the encode runs as it is and that guarantee does not hold.
 """
 
