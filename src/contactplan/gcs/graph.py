@@ -132,7 +132,7 @@ class ConvexGraph:
     Attributes:
         vertices: vertex name → its program (None for a point).
         programs: vertex name → its program, for the program vertices.
-        edges: (u, v) → the ports (port_u, port_v) the edge equates.
+        edges: the edges (u, v), in the order they were added.
         forbidden: edges fixed to φ = 0 (:meth:`forbid_entering`).
     """
 
@@ -143,7 +143,6 @@ class ConvexGraph:
         self._cache = cache if cache is not None else ProgramCache()
         self.vertices: dict[str, VertexProgram | None] = {}
         self.programs: dict[str, VertexProgram] = {}
-        self.edges: dict[tuple[str, str], tuple[str, str]] = {}
         self._ports: dict[str, dict[str, tuple[np.ndarray, np.ndarray]]] = {}
         self._points: dict[str, np.ndarray] = {}
         self._parts: dict[str, _Template] = {}
@@ -234,7 +233,6 @@ class ConvexGraph:
         if not np.allclose(rhs[~rows], 0.0, atol=1e-9):
             raise InputError(f"edge {u!r} -> {v!r}: the fixed parts of ports {port_u!r}/{port_v!r} differ")
         self._edge_rows[(u, v)] = (A[rows], rhs[rows], cols_u, cols_v)
-        self.edges[(u, v)] = (port_u, port_v)
         if self._drake is not None:
             self._mirror_edge(self._drake, u, v)
 
@@ -328,6 +326,11 @@ class ConvexGraph:
             if parts:
                 prog.AddLinearEqualityConstraint(np.hstack([b for b, _ in parts]), rhs - constant, np.concatenate([x for _, x in parts]))
         return prog, xs
+
+    @property
+    def edges(self):
+        """The edges (u, v) in the order they were added (a view of :attr:`edge_rows`'s keys)."""
+        return self._edge_rows.keys()
 
     @property
     def points(self) -> dict[str, np.ndarray]:
